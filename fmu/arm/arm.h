@@ -1,0 +1,72 @@
+/* Serial arm of NDOF revolute joints described by a standard (distal) DH table.
+ *
+ * Shared by the plant and the controller FMU. Pure functions of an ArmParams
+ * value: no global state, no allocation. Units: m, rad, kg, kg m^2, N m.
+ *
+ * DH convention (standard, distal): the transform from frame i-1 to frame i is
+ *   T_i(q_i) = Rz(q_i + offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i),
+ * frame 0 is the world/base frame, frame i is fixed to link i. The centre of
+ * mass and the inertia tensor of link i are expressed in frame i; the inertia
+ * is about the centre of mass, stored as (Ixx, Iyy, Izz, Ixy, Ixz, Iyz).
+ */
+#ifndef ARM_H
+#define ARM_H
+
+#ifndef NDOF
+#error "NDOF must be defined (-DNDOF=n)"
+#endif
+
+typedef struct {
+    double a[NDOF];          /* DH link length (m) */
+    double alpha[NDOF];      /* DH link twist (rad) */
+    double d[NDOF];          /* DH link offset (m) */
+    double offset[NDOF];     /* DH joint angle offset (rad) */
+    double mass[NDOF];       /* link mass (kg) */
+    double com[NDOF][3];     /* centre of mass of link i in frame i (m) */
+    double inertia[NDOF][6]; /* Ixx Iyy Izz Ixy Ixz Iyz about the com, frame i (kg m^2) */
+    double gravity[3];       /* gravity acceleration in the base frame (m/s^2) */
+} ArmParams;
+
+/* Homogeneous transforms of every link frame in the base frame:
+ * T[i] = T_1 ... T_{i+1}, i = 0..NDOF-1 (row-major 4x4). */
+void arm_forward_kinematics(const ArmParams *arm, const double q[NDOF],
+                            double T[NDOF][4][4]);
+
+/* Position (base frame) of point p given in frame `link` (1..NDOF). */
+void arm_point_position(const ArmParams *arm, const double q[NDOF], int link,
+                        const double p[3], double x[3]);
+
+/* Point Jacobian J (3 x NDOF, row-major): x' = J q' for point p fixed in
+ * frame `link` (1..NDOF); columns of joints beyond `link` are zero. */
+void arm_point_jacobian(const ArmParams *arm, const double q[NDOF], int link,
+                        const double p[3], double J[3 * NDOF]);
+
+/* Recursive Newton-Euler inverse dynamics:
+ * tau = M(q) ddq + C(q, dq) dq + g_scale * G(q)   (N m). */
+void arm_rnea(const ArmParams *arm, const double q[NDOF], const double dq[NDOF],
+              const double ddq[NDOF], double g_scale, double tau[NDOF]);
+
+/* Joint-space mass matrix M(q) (NDOF x NDOF, row-major, symmetric). */
+void arm_mass_matrix(const ArmParams *arm, const double q[NDOF],
+                     double M[NDOF * NDOF]);
+
+/* Gravity torque G(q). */
+void arm_gravity(const ArmParams *arm, const double q[NDOF], double G[NDOF]);
+
+/* Coriolis and centrifugal torque C(q, dq) dq. */
+void arm_coriolis(const ArmParams *arm, const double q[NDOF], const double dq[NDOF],
+                  double c[NDOF]);
+
+/* Kinetic energy 1/2 dq^T M dq plus gravitational potential energy of the
+ * links (J), potential zero at base-frame height 0. */
+double arm_kinetic_energy(const ArmParams *arm, const double q[NDOF], const double dq[NDOF]);
+double arm_potential_energy(const ArmParams *arm, const double q[NDOF]);
+
+/* In-place Cholesky factorisation A = L L^T of an n x n SPD matrix (row-major,
+ * lower triangle overwritten by L). Returns 0 on success, -1 if not SPD. */
+int arm_cholesky(double A[NDOF * NDOF], int n);
+
+/* Solve L L^T x = b with the factor from arm_cholesky; b is overwritten by x. */
+void arm_cholesky_solve(const double L[NDOF * NDOF], int n, double b[NDOF]);
+
+#endif

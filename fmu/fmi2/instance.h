@@ -1,0 +1,72 @@
+/* The FMI 2.0 co-simulation layer shared by every model.
+ *
+ * fmi2_layer.c implements the whole fmi2Functions.h API once: instance
+ * lifecycle, the per-function mask of allowed states, value-reference
+ * dispatch, logging through the importer's callback and get/set/serialize
+ * of the FMU state. A model supplies:
+ *   - model.h: `typedef struct {...} ModelData;` plain data, no pointers
+ *     (the FMU state is a byte copy of InstanceData);
+ *   - variables.h / variables.c: generated from cycle_runner/variables.py
+ *     (VR_<name> macros, N_REAL..N_STRING, start values and causalities);
+ *   - model.c: the three hooks declared at the end of this file.
+ * There are no globals: everything lives in one Instance.
+ */
+#ifndef INSTANCE_H
+#define INSTANCE_H
+
+#include "fmi2Functions.h"
+#include "variables.h"
+#include "model.h"
+
+#define STRING_MAX 256
+
+/* Arrays of size 0 are not C99; the counts are padded by one. */
+typedef struct {
+    int state;                              /* one of the ModelState bits */
+    double time;                            /* current communication point */
+    double r[N_REAL + 1];
+    int i[N_INTEGER + 1];
+    int b[N_BOOLEAN + 1];
+    char s[N_STRING + 1][STRING_MAX];
+    ModelData m;                            /* the model's own states */
+} InstanceData;
+
+typedef struct {
+    InstanceData d;                         /* everything an FMU state holds */
+    char instance_name[STRING_MAX];
+    fmi2CallbackFunctions cb;
+    int logging_on;
+    const char *string_ptr[N_STRING + 1];   /* returned by fmi2GetString */
+} Instance;
+
+/* Model states, as bits, for the per-function masks. */
+enum {
+    STATE_INSTANTIATED = 1 << 0,
+    STATE_INITIALIZATION = 1 << 1,
+    STATE_STEP_COMPLETE = 1 << 2,
+    STATE_TERMINATED = 1 << 3,
+    STATE_ERROR = 1 << 4,
+    STATE_FATAL = 1 << 5
+};
+
+/* Access to variables by value reference, for model code: R(VR_q + k). */
+#define R(vr) (inst->d.r[(vr)])
+#define I(vr) (inst->d.i[(vr)])
+#define B(vr) (inst->d.b[(vr)])
+
+/* Log through the importer's callback; category "logError" / "logEvents". */
+void log_error(Instance *inst, const char *fmt, ...);
+void log_event(Instance *inst, const char *fmt, ...);
+
+/* ---- hooks every model implements ---- */
+
+/* Called by fmi2ExitInitializationMode: check the parameters (log and return
+ * fmi2Error naming the bad one), derive what the model needs from them,
+ * set the initial states and compute the outputs at time inst->d.time. */
+fmi2Status model_initialize(Instance *inst);
+
+/* Advance from t to t + h, reading inputs and writing outputs in inst->d.r.
+ * Returns fmi2Error (after logging why) if the step cannot be completed. */
+fmi2Status model_do_step(Instance *inst, double t, double h);
+
+#endif
