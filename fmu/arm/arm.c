@@ -1,0 +1,381 @@
+/* Serial arm of NDOF revolute joints: kinematics, Jacobian, inverse dynamics
+ * (RNEA), mass matrix, energies and Cholesky solves. See arm.h for the
+ * conventions. Everything is computed in the base frame: with few joints this
+ * is as cheap as the body-frame recursion and far easier to check.
+ *
+ * References: Spong, Hutchinson, Vidyasagar, "Robot Modeling and Control"
+ * (DH, Jacobian, Euler-Lagrange); Craig / Luh-Walker-Paul (Newton-Euler).
+ */
+#include "arm.h"
+
+#include <math.h>
+
+/* ---- small 3-vector helpers ---- */
+
+static void cross3(const double a[3], const double b[3], double c[3])
+{
+    c[0] = a[1] * b[2] - a[2] * b[1];
+    c[1] = a[2] * b[0] - a[0] * b[2];
+    c[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+static double dot3(const double a[3], const double b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+/* y = R x, R the rotation block of a 4x4 transform. */
+static void rotate(const double T[4][4], const double x[3], double y[3])
+{
+    int r;
+    for (r = 0; r < 3; r++)
+        y[r] = T[r][0] * x[0] + T[r][1] * x[1] + T[r][2] * x[2];
+}
+
+/* y = T x for a point x. */
+static void transform_point(const double T[4][4], const double x[3], double y[3])
+{
+    rotate(T, x, y);
+    y[0] += T[0][3];
+    y[1] += T[1][3];
+    y[2] += T[2][3];
+}
+
+/* Symmetric inertia tensor of link i from (Ixx Iyy Izz Ixy Ixz Iyz). */
+static void inertia_tensor(const double v[6], double I[3][3])
+{
+    I[0][0] = v[0]; I[1][1] = v[1]; I[2][2] = v[2];
+    I[0][1] = I[1][0] = v[3];
+    I[0][2] = I[2][0] = v[4];
+    I[1][2] = I[2][1] = v[5];
+}
+
+/* Inertia about the com in the base frame: I_0 = R I_i R^T. */
+static void inertia_in_base(const double T[4][4], const double v[6], double I0[3][3])
+{
+    double I[3][3], RI[3][3];
+    int r, c, k;
+    inertia_tensor(v, I);
+    for (r = 0; r < 3; r++)
+        for (c = 0; c < 3; c++) {
+            RI[r][c] = 0.0;
+            for (k = 0; k < 3; k++)
+                RI[r][c] += T[r][k] * I[k][c];
+        }
+    for (r = 0; r < 3; r++)
+        for (c = 0; c < 3; c++) {
+            I0[r][c] = 0.0;
+            for (k = 0; k < 3; k++)
+                I0[r][c] += RI[r][k] * T[c][k];
+        }
+}
+
+static void mat3_vec(const double A[3][3], const double x[3], double y[3])
+{
+    int r;
+    for (r = 0; r < 3; r++)
+        y[r] = A[r][0] * x[0] + A[r][1] * x[1] + A[r][2] * x[2];
+}
+
+/* Axis z_{i-1} and origin o_{i-1} of the frame joint i turns about (base frame):
+ * joint 1 turns about the base z axis through the base origin. */
+static void joint_axis(const double T[NDOF][4][4], int i, double z[3], double o[3])
+{
+    if (i == 0) {
+        z[0] = 0.0; z[1] = 0.0; z[2] = 1.0;
+        o[0] = 0.0; o[1] = 0.0; o[2] = 0.0;
+        return;
+    }
+    z[0] = T[i - 1][0][2]; z[1] = T[i - 1][1][2]; z[2] = T[i - 1][2][2];
+    o[0] = T[i - 1][0][3]; o[1] = T[i - 1][1][3]; o[2] = T[i - 1][2][3];
+}
+
+/* ---- kinematics ---- */
+
+/* One DH transform: T_i = Rz(theta) Tz(d) Tx(a) Rx(alpha), theta = q_i + offset_i:
+ *   [ c  -s ca   s sa   a c ]
+ *   [ s   c ca  -c sa   a s ]
+ *   [ 0    sa     ca     d  ]                                              */
+static void dh_transform(double a, double alpha, double d, double theta, double A[4][4])
+{
+    const double c = cos(theta), s = sin(theta), ca = cos(alpha), sa = sin(alpha);
+    A[0][0] = c;   A[0][1] = -s * ca; A[0][2] = s * sa;  A[0][3] = a * c;
+    A[1][0] = s;   A[1][1] = c * ca;  A[1][2] = -c * sa; A[1][3] = a * s;
+    A[2][0] = 0.0; A[2][1] = sa;      A[2][2] = ca;      A[2][3] = d;
+    A[3][0] = 0.0; A[3][1] = 0.0;     A[3][2] = 0.0;     A[3][3] = 1.0;
+}
+
+/* T[i] = T[i-1] A_{i+1}(q_{i+1}), T[-1] = identity. */
+void arm_forward_kinematics(const ArmParams *arm, const double q[NDOF],
+                            double T[NDOF][4][4])
+{
+    int i, r, c, k;
+    for (i = 0; i < NDOF; i++) {
+        double A[4][4];
+        dh_transform(arm->a[i], arm->alpha[i], arm->d[i], q[i] + arm->offset[i], A);
+        if (i == 0) {
+            for (r = 0; r < 4; r++)
+                for (c = 0; c < 4; c++)
+                    T[0][r][c] = A[r][c];
+            continue;
+        }
+        for (r = 0; r < 4; r++)
+            for (c = 0; c < 4; c++) {
+                double s = 0.0;
+                for (k = 0; k < 4; k++)
+                    s += T[i - 1][r][k] * A[k][c];
+                T[i][r][c] = s;
+            }
+    }
+}
+
+/* x = T_link p. */
+void arm_point_position(const ArmParams *arm, const double q[NDOF], int link,
+                        const double p[3], double x[3])
+{
+    double T[NDOF][4][4];
+    arm_forward_kinematics(arm, q, T);
+    transform_point(T[link - 1], p, x);
+}
+
+/* Column j of a revolute joint: J_j = z_{j-1} x (x - o_{j-1}) for j <= link. */
+static void point_jacobian_fk(const double T[NDOF][4][4], int link,
+                              const double p[3], double J[3 * NDOF])
+{
+    double x[3], z[3], o[3], r[3], col[3];
+    int j, k;
+    transform_point(T[link - 1], p, x);
+    for (j = 0; j < NDOF; j++) {
+        if (j >= link) {
+            J[0 * NDOF + j] = J[1 * NDOF + j] = J[2 * NDOF + j] = 0.0;
+            continue;
+        }
+        joint_axis(T, j, z, o);
+        for (k = 0; k < 3; k++)
+            r[k] = x[k] - o[k];
+        cross3(z, r, col);
+        for (k = 0; k < 3; k++)
+            J[k * NDOF + j] = col[k];
+    }
+}
+
+void arm_point_jacobian(const ArmParams *arm, const double q[NDOF], int link,
+                        const double p[3], double J[3 * NDOF])
+{
+    double T[NDOF][4][4];
+    arm_forward_kinematics(arm, q, T);
+    point_jacobian_fk(T, link, p, J);
+}
+
+/* ---- dynamics ---- */
+
+/* Newton-Euler in the base frame (all vectors in frame 0).
+ * Forward pass, link i turning about z_{i-1} through o_{i-1}:
+ *   w_i   = w_{i-1} + z dq_i
+ *   dw_i  = dw_{i-1} + z ddq_i + w_{i-1} x z dq_i
+ *   a_i   = a_{i-1} + dw_i x (o_i - o_{i-1}) + w_i x (w_i x (o_i - o_{i-1}))   (origin o_i)
+ *   ac_i  = a_i + dw_i x r_i + w_i x (w_i x r_i),   r_i = c_i - o_i           (com c_i)
+ * with a_0 = -g_scale g, so gravity enters as a base acceleration.
+ *   f_i = m_i ac_i,   n_i = I_i dw_i + w_i x I_i w_i   (about the com)
+ * Backward pass, force F_i and moment N_i (about o_{i-1}) that link i-1 exerts on link i:
+ *   F_i = f_i + F_{i+1}
+ *   N_i = n_i + (c_i - o_{i-1}) x f_i + N_{i+1} + (o_i - o_{i-1}) x F_{i+1}
+ *   tau_i = z_{i-1} . N_i                                                     */
+void arm_rnea(const ArmParams *arm, const double q[NDOF], const double dq[NDOF],
+              const double ddq[NDOF], double g_scale, double tau[NDOF])
+{
+    double T[NDOF][4][4];
+    double f[NDOF][3], n[NDOF][3], c[NDOF][3];
+    double w[3] = {0.0, 0.0, 0.0}, dw[3] = {0.0, 0.0, 0.0}, a[3];
+    double F[3] = {0.0, 0.0, 0.0}, N[3] = {0.0, 0.0, 0.0};
+    int i, k;
+
+    arm_forward_kinematics(arm, q, T);
+    for (k = 0; k < 3; k++)
+        a[k] = -g_scale * arm->gravity[k];
+
+    for (i = 0; i < NDOF; i++) {
+        double z[3], o0[3], o1[3], l[3], r[3], t1[3], t2[3], wz[3];
+        double I0[3][3], Iw[3], Idw[3];
+        joint_axis(T, i, z, o0);
+        for (k = 0; k < 3; k++)
+            o1[k] = T[i][k][3];
+        cross3(w, z, wz);
+        for (k = 0; k < 3; k++) {
+            w[k] += z[k] * dq[i];
+            dw[k] += z[k] * ddq[i] + wz[k] * dq[i];
+            l[k] = o1[k] - o0[k];
+        }
+        /* acceleration of the origin o_i */
+        cross3(dw, l, t1);
+        cross3(w, l, t2);
+        cross3(w, t2, l);
+        for (k = 0; k < 3; k++)
+            a[k] += t1[k] + l[k];
+        /* acceleration of the com and the inertial force */
+        rotate(T[i], arm->com[i], r);
+        cross3(dw, r, t1);
+        cross3(w, r, t2);
+        cross3(w, t2, l);
+        for (k = 0; k < 3; k++) {
+            f[i][k] = arm->mass[i] * (a[k] + t1[k] + l[k]);
+            c[i][k] = o1[k] + r[k];
+        }
+        /* Euler's equation about the com */
+        inertia_in_base(T[i], arm->inertia[i], I0);
+        mat3_vec(I0, w, Iw);
+        mat3_vec(I0, dw, Idw);
+        cross3(w, Iw, t1);
+        for (k = 0; k < 3; k++)
+            n[i][k] = Idw[k] + t1[k];
+    }
+
+    for (i = NDOF - 1; i >= 0; i--) {
+        double z[3], o0[3], l[3], r[3], t1[3], t2[3];
+        joint_axis(T, i, z, o0);
+        for (k = 0; k < 3; k++) {
+            l[k] = T[i][k][3] - o0[k];
+            r[k] = c[i][k] - o0[k];
+        }
+        cross3(l, F, t1);      /* F, N still hold link i+1's values */
+        cross3(r, f[i], t2);
+        for (k = 0; k < 3; k++) {
+            N[k] += n[i][k] + t2[k] + t1[k];
+            F[k] += f[i][k];
+        }
+        tau[i] = dot3(z, N);
+    }
+}
+
+/* M(q) = sum_i m_i Jv_i^T Jv_i + Jw_i^T I_i Jw_i, with Jv_i the Jacobian of
+ * the com of link i and Jw_i its angular-velocity Jacobian (columns z_{j-1},
+ * j <= i). Independent of the RNEA, which the tests use to cross-check. */
+void arm_mass_matrix(const ArmParams *arm, const double q[NDOF],
+                     double M[NDOF * NDOF])
+{
+    double T[NDOF][4][4];
+    double Jv[3 * NDOF], Jw[3][NDOF];
+    int i, j, l, k;
+
+    arm_forward_kinematics(arm, q, T);
+    for (k = 0; k < NDOF * NDOF; k++)
+        M[k] = 0.0;
+
+    for (i = 0; i < NDOF; i++) {
+        double I0[3][3];
+        point_jacobian_fk(T, i + 1, arm->com[i], Jv);
+        for (j = 0; j < NDOF; j++) {
+            double z[3], o[3];
+            joint_axis(T, j, z, o);
+            for (k = 0; k < 3; k++)
+                Jw[k][j] = j <= i ? z[k] : 0.0;
+        }
+        inertia_in_base(T[i], arm->inertia[i], I0);
+        for (j = 0; j <= i; j++)
+            for (l = 0; l <= j; l++) {
+                double s = 0.0, IJ[3], wl[3];
+                for (k = 0; k < 3; k++) {
+                    s += arm->mass[i] * Jv[k * NDOF + j] * Jv[k * NDOF + l];
+                    wl[k] = Jw[k][l];
+                }
+                mat3_vec(I0, wl, IJ);
+                s += Jw[0][j] * IJ[0] + Jw[1][j] * IJ[1] + Jw[2][j] * IJ[2];
+                M[j * NDOF + l] += s;
+            }
+    }
+    for (j = 0; j < NDOF; j++)
+        for (l = 0; l < j; l++)
+            M[l * NDOF + j] = M[j * NDOF + l];
+}
+
+/* G(q) = rnea(q, 0, 0, g_scale = 1). */
+void arm_gravity(const ArmParams *arm, const double q[NDOF], double G[NDOF])
+{
+    double zero[NDOF];
+    int i;
+    for (i = 0; i < NDOF; i++)
+        zero[i] = 0.0;
+    arm_rnea(arm, q, zero, zero, 1.0, G);
+}
+
+/* C(q, dq) dq = rnea(q, dq, 0, g_scale = 0). */
+void arm_coriolis(const ArmParams *arm, const double q[NDOF], const double dq[NDOF],
+                  double c[NDOF])
+{
+    double zero[NDOF];
+    int i;
+    for (i = 0; i < NDOF; i++)
+        zero[i] = 0.0;
+    arm_rnea(arm, q, dq, zero, 0.0, c);
+}
+
+/* T = 1/2 dq^T M(q) dq. */
+double arm_kinetic_energy(const ArmParams *arm, const double q[NDOF], const double dq[NDOF])
+{
+    double M[NDOF * NDOF], e = 0.0;
+    int i, j;
+    arm_mass_matrix(arm, q, M);
+    for (i = 0; i < NDOF; i++)
+        for (j = 0; j < NDOF; j++)
+            e += dq[i] * M[i * NDOF + j] * dq[j];
+    return 0.5 * e;
+}
+
+/* V = -sum_i m_i g . c_i(q), with c_i the com of link i in the base frame. */
+double arm_potential_energy(const ArmParams *arm, const double q[NDOF])
+{
+    double T[NDOF][4][4], c[3], e = 0.0;
+    int i;
+    arm_forward_kinematics(arm, q, T);
+    for (i = 0; i < NDOF; i++) {
+        transform_point(T[i], arm->com[i], c);
+        e -= arm->mass[i] * dot3(arm->gravity, c);
+    }
+    return e;
+}
+
+/* ---- linear algebra ---- */
+
+/* Cholesky-Banachiewicz, row by row:
+ *   L_jj = sqrt(A_jj - sum_k<j L_jk^2),  L_ij = (A_ij - sum_k<j L_ik L_jk) / L_jj.
+ * A non-positive (or NaN) pivot means A is not SPD. */
+int arm_cholesky(double A[NDOF * NDOF], int n)
+{
+    int i, j, k;
+    if (n < 1 || n > NDOF)
+        return -1;
+    for (i = 0; i < n; i++)
+        for (j = 0; j <= i; j++) {
+            double s = A[i * n + j];
+            for (k = 0; k < j; k++)
+                s -= A[i * n + k] * A[j * n + k];
+            if (i == j) {
+                if (!(s > 0.0))
+                    return -1;
+                A[i * n + i] = sqrt(s);
+            } else {
+                A[i * n + j] = s / A[j * n + j];
+            }
+        }
+    return 0;
+}
+
+/* Forward substitution L y = b, then back substitution L^T x = y. */
+void arm_cholesky_solve(const double L[NDOF * NDOF], int n, double b[NDOF])
+{
+    int i, k;
+    if (n < 1 || n > NDOF)
+        return;
+    for (i = 0; i < n; i++) {
+        double s = b[i];
+        for (k = 0; k < i; k++)
+            s -= L[i * n + k] * b[k];
+        b[i] = s / L[i * n + i];
+    }
+    for (i = n - 1; i >= 0; i--) {
+        double s = b[i];
+        for (k = i + 1; k < n; k++)
+            s -= L[k * n + i] * b[k];
+        b[i] = s / L[i * n + i];
+    }
+}
