@@ -1,0 +1,147 @@
+"""Build the controller and plant FMUs from fmu/ and cache them by content hash.
+
+An FMU is built per (kind, number of joints): its modelDescription.xml and C
+variable tables are generated from cycle_runner.variables, its C sources are
+copied flat into ``sources/`` (so any importer can rebuild it, e.g. with
+``fmpy compile``), and the system C compiler makes ``binaries/linux64``.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import codegen
+from .variables import ModelVariables, controller_variables, plant_variables
+
+FMU_ROOT = Path(__file__).resolve().parent.parent / "fmu"
+DEFAULT_BUILD_DIR = Path(__file__).resolve().parent.parent / "build" / "fmus"
+KINDS = ("plant", "controller")
+CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
+          "-Wall", "-Wextra", "-Werror"]
+FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+
+
+class BuildError(RuntimeError):
+    """An FMU could not be built; the message says why and what to do."""
+
+
+@dataclass(frozen=True)
+class BuiltFMU:
+    kind: str
+    ndof: int
+    path: Path
+    guid: str
+    model: ModelVariables
+
+
+def model_variables(kind: str, ndof: int) -> ModelVariables:
+    if kind == "plant":
+        return plant_variables(ndof)
+    if kind == "controller":
+        return controller_variables(ndof)
+    raise ValueError(f"unknown FMU kind {kind!r}; allowed: {', '.join(KINDS)}")
+
+
+def _fmi2_header_dir() -> Path:
+    import fmpy
+    return Path(fmpy.__file__).resolve().parent / "c-code"
+
+
+def _source_files(kind: str) -> list[Path]:
+    if not FMU_ROOT.is_dir():
+        raise BuildError(f"FMU sources not found at {FMU_ROOT}; install the project with "
+                         "'pip install -e .' from its checkout")
+    files: list[Path] = []
+    for folder in ("fmi2", "arm", kind):
+        files += sorted(p for p in (FMU_ROOT / folder).iterdir() if p.suffix in (".c", ".h"))
+    headers = _fmi2_header_dir()
+    files += [headers / name for name in FMI2_HEADERS]
+    return files
+
+
+def find_compiler() -> str:
+    """The C compiler: $CC, else cc, gcc or clang on PATH."""
+    for candidate in ([os.environ["CC"]] if os.environ.get("CC") else []) + ["cc", "gcc", "clang"]:
+        found = shutil.which(candidate)
+        if found:
+            return found
+    raise BuildError("no C compiler found (looked for $CC, cc, gcc, clang); install one, "
+                     "e.g. 'apt-get install gcc', or set CC")
+
+
+def _content_hash(kind: str, ndof: int, files: list[Path], model: ModelVariables) -> str:
+    h = hashlib.sha256()
+    h.update(f"{kind}:{ndof}:fmi2:{platform.machine()}:".encode())
+    h.update(repr(model.variables).encode())
+    h.update(Path(codegen.__file__).read_bytes())
+    h.update(" ".join(CFLAGS).encode())
+    for f in files:
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def build_fmu(kind: str, ndof: int, build_dir: Path | None = None) -> BuiltFMU:
+    """Build (or take from the cache) the `kind` FMU for `ndof` joints."""
+    model = model_variables(kind, ndof)
+    files = _source_files(kind)
+    digest = _content_hash(kind, ndof, files, model)
+    guid = codegen.model_guid(model, digest)
+    build_dir = Path(build_dir or os.environ.get("CYCLE_RUNNER_BUILD_DIR") or DEFAULT_BUILD_DIR)
+    target = build_dir / f"{kind}-n{ndof}-{digest[:16]}" / f"{model.model_name}.fmu"
+    if target.is_file():
+        return BuiltFMU(kind, ndof, target, guid, model)
+
+    compiler = find_compiler()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        root = Path(tmp) / "fmu"
+        sources = root / "sources"
+        binaries = root / "binaries" / "linux64"
+        sources.mkdir(parents=True)
+        binaries.mkdir(parents=True)
+        for f in files:
+            shutil.copyfile(f, sources / f.name)
+        (sources / "variables.h").write_text(codegen.variables_header(model, guid))
+        (sources / "variables.c").write_text(codegen.variables_source(model))
+        c_files = sorted(p.name for p in sources.glob("*.c"))
+        (root / "modelDescription.xml").write_text(
+            codegen.model_description(model, guid, model.model_name, c_files))
+        library = binaries / f"{model.model_name}.so"
+        cmd = [compiler, *CFLAGS, f"-DNDOF={ndof}", "-I", str(sources),
+               *[str(sources / c) for c in c_files], "-o", str(library), "-lm"]
+        result = subprocess.run(cmd, capture_output=True, text=True)
+        if result.returncode != 0:
+            raise BuildError(f"compiling the {kind} FMU failed:\n{result.stderr.strip()}")
+        part = target.with_suffix(".fmu.part")
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+            for p in sorted(root.rglob("*")):
+                if p.is_file():
+                    z.write(p, p.relative_to(root).as_posix())
+        os.replace(part, target)
+    return BuiltFMU(kind, ndof, target, guid, model)
+
+
+def export_fmus(ndof: int, out_dir: Path) -> list[Path]:
+    """Build both FMUs for `ndof` joints and copy them into `out_dir`."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for kind in KINDS:
+        built = build_fmu(kind, ndof)
+        dest = out_dir / built.path.name
+        shutil.copyfile(built.path, dest)
+        paths.append(dest)
+    return paths
+
+
+def validate(path: Path) -> list[str]:
+    """Static checks of an FMU by fmpy (schema, naming, structure): the problems found."""
+    from fmpy.validation import validate_fmu
+    return list(validate_fmu(str(path)))
