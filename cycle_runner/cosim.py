@@ -1,0 +1,323 @@
+"""The co-simulation master: steps the controller and the plant FMU through a cycle.
+
+Both FMUs are FMI 2.0 co-simulation instances loaded with fmpy's FMU2Slave.
+Connections are name for name: the controller's inputs ``q[i]``, ``dq[i]``
+read the plant outputs of the same name, the plant's ``tau[i]`` reads the
+controller's. The reference and the contact force come from the runner.
+
+Coupling, per communication step from t_k to t_k + h:
+
+- ``gauss-seidel`` (default): plant outputs at t_k -> controller, controller
+  doStep, controller outputs -> plant, plant doStep. The plant sees tau(t_k).
+- ``jacobi``: both FMUs step from t_k on the outputs the other had at t_k,
+  so the plant sees the controller output of the previous step (what libcosim
+  and most parallel masters do).
+
+The step loop is the hot path: it calls the FMUs' C functions through ctypes
+prototypes that take raw addresses, reads outputs straight into rows of
+preallocated numpy blocks and does no allocation, dict lookup or string work.
+"""
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import numpy as np
+from fmpy import extract
+from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.logging import addLoggerProxy
+
+from .fmus import BuiltFMU
+
+COUPLINGS = ("gauss-seidel", "jacobi")
+STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+
+# Raw prototypes: addresses are passed as plain integers.
+_GetSetReal = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
+                               ctypes.c_void_p)
+_DoStep = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                           ctypes.c_int)
+
+
+class CosimError(RuntimeError):
+    """An FMU returned a status worse than Warning; names the FMU, call and time."""
+
+    def __init__(self, fmu: str, call: str, time: float, status: int, log: str, steps_done: int):
+        self.fmu, self.call, self.time, self.status = fmu, call, time, status
+        self.log, self.steps_done = log, steps_done
+        detail = f": {log}" if log else ""
+        super().__init__(f"{fmu}: {call} returned {STATUS_NAMES[status] if 0 <= status < 6 else status}"
+                         f" at t = {time:.4f} s{detail}")
+
+
+@dataclass
+class FMULog:
+    """Messages an FMU instance sent through the logger callback."""
+
+    messages: list[tuple[int, str, str]] = field(default_factory=list)
+
+    def last_error(self) -> str:
+        for status, _category, text in reversed(self.messages):
+            if status >= 3:
+                return text
+        return ""
+
+
+class FMUInstance:
+    """One FMI 2.0 co-simulation instance with its variables addressed by name."""
+
+    def __init__(self, built: BuiltFMU, instance_name: str):
+        self.built = built
+        self.name = instance_name
+        self.log = FMULog()
+        self._unzip = extract(str(built.path), unzipdir=tempfile.mkdtemp(prefix=f"{instance_name}-"))
+        self.slave = FMU2Slave(guid=built.guid, unzipDirectory=self._unzip,
+                               modelIdentifier=built.model.model_name, instanceName=instance_name)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks.allocateMemory = defaultCallbacks.allocateMemory
+        self._callbacks.freeMemory = defaultCallbacks.freeMemory
+        addLoggerProxy(ctypes.byref(self._callbacks))
+        self.slave.instantiate(callbacks=self._callbacks)
+        self.component = self.slave.component
+        dll = self.slave.dll
+        self.c_get_real = _GetSetReal(ctypes.cast(dll.fmi2GetReal, ctypes.c_void_p).value)
+        self.c_set_real = _GetSetReal(ctypes.cast(dll.fmi2SetReal, ctypes.c_void_p).value)
+        self.c_do_step = _DoStep(ctypes.cast(dll.fmi2DoStep, ctypes.c_void_p).value)
+        scalars = built.model.scalars()
+        self._by_name = {(s.name): s for s in scalars}
+        self._by_base: dict[str, list] = {}
+        for s in scalars:
+            self._by_base.setdefault(s.base, []).append(s)
+
+    def _on_log(self, env, instance_name, status, category, message) -> None:
+        self.log.messages.append((int(status), (category or b"").decode(), (message or b"").decode()))
+
+    def vrs(self, base: str) -> list[int]:
+        return [s.vr for s in self._by_base[base]]
+
+    def set_parameters(self, values: Mapping[str, object]) -> None:
+        """Set variables by base name (whole arrays, flattened row-major) or scalar name."""
+        for key, value in values.items():
+            scalars = self._by_base.get(key) or ([self._by_name[key]] if key in self._by_name else None)
+            if scalars is None:
+                raise KeyError(f"{self.name} has no variable {key!r}")
+            flat = np.ravel(np.asarray(value, dtype=object)) if not isinstance(value, str) else [value]
+            if len(flat) != len(scalars):
+                raise ValueError(f"{self.name}.{key}: {len(flat)} values given, {len(scalars)} expected")
+            kind = scalars[0].type
+            vrs = [s.vr for s in scalars]
+            self._guard(f"fmi2Set{kind}({key})", 0.0, lambda: {
+                "Real": self.slave.setReal, "Integer": self.slave.setInteger,
+                "Boolean": self.slave.setBoolean, "String": self.slave.setString,
+            }[kind](vrs, [_convert(kind, v) for v in flat]))
+
+    def get_real(self, base: str) -> np.ndarray:
+        return np.array(self.slave.getReal(self.vrs(base)))
+
+    def initialize(self, start_time: float = 0.0) -> None:
+        self._guard("fmi2SetupExperiment", start_time, lambda: self.slave.setupExperiment(startTime=start_time))
+        self._guard("fmi2EnterInitializationMode", start_time, self.slave.enterInitializationMode)
+        self._guard("fmi2ExitInitializationMode", start_time, self.slave.exitInitializationMode)
+
+    def _guard(self, call: str, time: float, fn):
+        from fmpy.fmi1 import FMICallException
+        try:
+            return fn()
+        except FMICallException as e:
+            raise CosimError(self.name, call, time, int(getattr(e, "status", 3)),
+                             self.log.last_error(), 0) from None
+
+    def get_state(self):
+        return self.slave.getFMUstate()
+
+    def set_state(self, state) -> None:
+        self.slave.setFMUstate(state)
+
+    def free(self) -> None:
+        try:
+            self.slave.terminate()
+        except Exception:
+            pass  # an instance in the error state may refuse to terminate; freeing is what matters
+        self.slave.freeInstance()
+        shutil.rmtree(self._unzip, ignore_errors=True)
+
+
+def _convert(kind: str, v):
+    if kind == "Real":
+        return float(v)
+    if kind == "Integer":
+        return int(v)
+    if kind == "Boolean":
+        return bool(v)
+    return str(v)
+
+
+def _contiguous(vrs: Sequence[int]) -> np.ndarray:
+    return np.ascontiguousarray(vrs, dtype=np.uint32)
+
+
+class CoSimulation:
+    """Controller + plant, stepped at a fixed communication step."""
+
+    def __init__(self, controller: FMUInstance, plant: FMUInstance, step: float,
+                 coupling: str = "gauss-seidel"):
+        if coupling not in COUPLINGS:
+            raise ValueError(f"coupling {coupling!r}; allowed: {', '.join(COUPLINGS)}")
+        self.controller, self.plant = controller, plant
+        self.step, self.coupling = float(step), coupling
+        n = plant.built.ndof
+        self.ndof = n
+        model_p, model_c = plant.built.model, controller.built.model
+        self.plant_outputs = [v.name for v in model_p.variables if v.causality == "output"]
+        self.controller_outputs = [v.name for v in model_c.variables if v.causality == "output"]
+        # Value references, preallocated once; blocks are addressed by row.
+        self._vr_plant_out = _contiguous([vr for b in self.plant_outputs for vr in plant.vrs(b)])
+        self._vr_ctrl_out = _contiguous([vr for b in self.controller_outputs for vr in controller.vrs(b)])
+        self._vr_ctrl_meas = _contiguous(controller.vrs("q") + controller.vrs("dq"))
+        self._vr_ctrl_ref = _contiguous(controller.vrs("q_ref") + controller.vrs("dq_ref")
+                                        + controller.vrs("ddq_ref"))
+        self._vr_plant_tau = _contiguous(plant.vrs("tau"))
+        self._vr_ctrl_tau = _contiguous(controller.vrs("tau"))
+        self._vr_plant_force = _contiguous(plant.vrs("F_contact"))
+        # Offsets of the columns the loop forwards between the FMUs.
+        p_cols = self.columns(self.plant_outputs, plant)
+        c_cols = self.columns(self.controller_outputs, controller)
+        if p_cols["q"].stop != p_cols["dq"].start:
+            raise ValueError("plant outputs q and dq must be adjacent")
+        self._meas_offset = p_cols["q"].start
+        self._tau_offset = c_cols["tau"].start
+        self.plant_columns, self.controller_columns = p_cols, c_cols
+        self.controller_time = 0.0
+        self._plant_start_state = None
+
+    @staticmethod
+    def columns(bases: Sequence[str], inst: FMUInstance) -> dict[str, slice]:
+        cols, k = {}, 0
+        for b in bases:
+            m = len(inst.vrs(b))
+            cols[b] = slice(k, k + m)
+            k += m
+        return cols
+
+    def initialize(self) -> None:
+        """Initialise both FMUs at t = 0 and keep the plant's initial state."""
+        self.plant.initialize(0.0)
+        self.controller.initialize(0.0)
+        self._plant_start_state = self.plant.get_state()
+        self.controller_time = 0.0
+
+    def allocate(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """Blocks for one run of `steps` steps: plant outputs (steps + 1 rows), controller outputs."""
+        plant = np.zeros((steps + 1, len(self._vr_plant_out)))
+        ctrl = np.zeros((steps, len(self._vr_ctrl_out)))
+        return plant, ctrl
+
+    def run(self, reference: np.ndarray, force: np.ndarray, plant_block: np.ndarray,
+            ctrl_block: np.ndarray, restore_plant: bool = True) -> int:
+        """Run len(reference) steps; returns the number of steps completed.
+
+        reference: (N, 3n) rows [q_ref, dq_ref, ddq_ref] at t_k; force: (N, 3) N, base frame.
+        The plant starts from its initial state (restore_plant) at plant time 0;
+        the controller goes on from where it stopped, on its own clock.
+        Raises CosimError (with steps_done) on a status worse than Warning.
+        """
+        steps = reference.shape[0]
+        reference = np.ascontiguousarray(reference, dtype=float)
+        force = np.ascontiguousarray(force, dtype=float)
+        if reference.shape[1] != 3 * self.ndof or force.shape != (steps, 3):
+            raise ValueError("reference must be (N, 3n) and force (N, 3)")
+        if plant_block.shape[0] < steps + 1 or ctrl_block.shape[0] < steps:
+            raise ValueError("blocks are too small for the run")
+        if restore_plant:
+            self.plant.set_state(self._plant_start_state)
+        p, c = self.plant, self.controller
+        cp, cc = p.component, c.component
+        get_p, set_p, step_p = p.c_get_real, p.c_set_real, p.c_do_step
+        get_c, set_c, step_c = c.c_get_real, c.c_set_real, c.c_do_step
+        vr_pout, n_pout = self._vr_plant_out.ctypes.data, len(self._vr_plant_out)
+        vr_cout, n_cout = self._vr_ctrl_out.ctypes.data, len(self._vr_ctrl_out)
+        vr_meas, n_meas = self._vr_ctrl_meas.ctypes.data, len(self._vr_ctrl_meas)
+        vr_ref, n_ref = self._vr_ctrl_ref.ctypes.data, len(self._vr_ctrl_ref)
+        vr_tau, n_tau = self._vr_plant_tau.ctypes.data, len(self._vr_plant_tau)
+        vr_f = self._vr_plant_force.ctypes.data
+        pb, cb = plant_block.ctypes.data, ctrl_block.ctypes.data
+        p_stride, c_stride = plant_block.strides[0], ctrl_block.strides[0]
+        rb, r_stride = reference.ctypes.data, reference.strides[0]
+        fb, f_stride = force.ctypes.data, force.strides[0]
+        meas_off = self._meas_offset * 8
+        tau_off = self._tau_offset * 8
+        h = self.step
+        t_c0 = self.controller_time
+        jacobi = self.coupling == "jacobi"
+        # The plant's outputs at its initial time, and (Jacobi) the controller's last tau.
+        status = get_p(cp, vr_pout, n_pout, pb)
+        if status > 1:
+            self._fail(p, "fmi2GetReal", 0.0, status, 0)
+        if jacobi:
+            held_tau = np.zeros(self.ndof)
+            status = get_c(cc, self._vr_ctrl_tau.ctypes.data, self.ndof, held_tau.ctypes.data)
+            if status > 1:
+                self._fail(c, "fmi2GetReal", t_c0, status, 0)
+            held = held_tau.ctypes.data
+        k = 0
+        try:
+            for k in range(steps):
+                t_p = k * h
+                t_c = t_c0 + k * h
+                prow = pb + k * p_stride
+                crow = cb + k * c_stride
+                status = set_c(cc, vr_meas, n_meas, prow + meas_off)
+                if status > 1:
+                    self._fail(c, "fmi2SetReal(q, dq)", t_c, status, k)
+                status = set_c(cc, vr_ref, n_ref, rb + k * r_stride)
+                if status > 1:
+                    self._fail(c, "fmi2SetReal(q_ref, dq_ref, ddq_ref)", t_c, status, k)
+                status = set_p(cp, vr_f, 3, fb + k * f_stride)
+                if status > 1:
+                    self._fail(p, "fmi2SetReal(F_contact)", t_p, status, k)
+                if jacobi:
+                    # Both step on the values at t_k: the plant gets the previous tau.
+                    status = set_p(cp, vr_tau, n_tau, held)
+                    if status > 1:
+                        self._fail(p, "fmi2SetReal(tau)", t_p, status, k)
+                    status = step_c(cc, t_c, h, 1)
+                    if status > 1:
+                        self._fail(c, "fmi2DoStep", t_c, status, k)
+                    status = step_p(cp, t_p, h, 1)
+                    if status > 1:
+                        self._fail(p, "fmi2DoStep", t_p, status, k)
+                    status = get_c(cc, vr_cout, n_cout, crow)
+                    if status > 1:
+                        self._fail(c, "fmi2GetReal", t_c + h, status, k)
+                    held = crow + tau_off
+                else:
+                    status = step_c(cc, t_c, h, 1)
+                    if status > 1:
+                        self._fail(c, "fmi2DoStep", t_c, status, k)
+                    status = get_c(cc, vr_cout, n_cout, crow)
+                    if status > 1:
+                        self._fail(c, "fmi2GetReal", t_c + h, status, k)
+                    status = set_p(cp, vr_tau, n_tau, crow + tau_off)
+                    if status > 1:
+                        self._fail(p, "fmi2SetReal(tau)", t_p, status, k)
+                    status = step_p(cp, t_p, h, 1)
+                    if status > 1:
+                        self._fail(p, "fmi2DoStep", t_p, status, k)
+                status = get_p(cp, vr_pout, n_pout, prow + p_stride)
+                if status > 1:
+                    self._fail(p, "fmi2GetReal", t_p + h, status, k)
+            k = steps
+        finally:
+            self.controller_time = t_c0 + k * h
+        return steps
+
+    def _fail(self, inst: FMUInstance, call: str, time: float, status: int, steps_done: int):
+        raise CosimError(inst.name, call, time, status, inst.log.last_error(), steps_done)
+
+    def free(self) -> None:
+        self.controller.free()
+        self.plant.free()

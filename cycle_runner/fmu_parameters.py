@@ -1,0 +1,50 @@
+"""FMU parameter sets from an arm description: the plant gets the true arm,
+the controller the nominal one. Pure functions from data to {variable: value}."""
+from __future__ import annotations
+
+import numpy as np
+
+from .robot import ArmModel
+
+
+def arm_parameters(arm: ArmModel) -> dict[str, object]:
+    """DH table, inertial parameters and motors, as both FMUs name them."""
+    return {
+        "dh_a": arm.dh[:, 0], "dh_alpha": arm.dh[:, 1], "dh_d": arm.dh[:, 2],
+        "dh_offset": arm.dh[:, 3],
+        "mass": arm.mass, "com": arm.com, "inertia": arm.inertia, "gravity": arm.gravity,
+        "motor_inertia": arm.motor_inertia, "motor_viscous": arm.motor_viscous,
+        "motor_coulomb": arm.motor_coulomb, "coulomb_velocity": arm.coulomb_velocity,
+    }
+
+
+def plant_parameters(arm: ArmModel, q0: np.ndarray, *, substeps: int = 4,
+                     torque_error_amplitude: float = 0.0, torque_error_shape: int = 0,
+                     torque_error_period: float = 2.0, torque_error_width: float = 0.5,
+                     torque_noise: float = 0.0, noise_seed: int = 1, encoder_counts: int = 0,
+                     contact_link: int | None = None,
+                     contact_point: np.ndarray | None = None) -> dict[str, object]:
+    """Parameters of the plant FMU for the true arm `arm`, starting at rest at q0."""
+    p = arm_parameters(arm)
+    p.update({
+        "link_viscous": arm.link_viscous, "link_coulomb": arm.link_coulomb,
+        "stiffness": arm.stiffness, "spring_damping": arm.spring_damping, "tau_max": arm.tau_max,
+        "q0": np.asarray(q0, float), "tool_point": arm.tool_point,
+        "contact_point": arm.tool_point if contact_point is None else contact_point,
+        "contact_link": arm.ndof if contact_link is None else int(contact_link),
+        "rigid": bool(arm.rigid), "substeps": int(substeps),
+        "torque_error_amplitude": torque_error_amplitude, "torque_error_shape": int(torque_error_shape),
+        "torque_error_period": torque_error_period, "torque_error_width": torque_error_width,
+        "torque_noise": torque_noise, "noise_seed": int(noise_seed),
+        "encoder_counts": int(encoder_counts),
+    })
+    return p
+
+
+def controller_parameters(nominal: ArmModel, law: int, gains: dict[str, float]) -> dict[str, object]:
+    """Parameters of the controller FMU: the nominal arm, the law and its gains."""
+    p = arm_parameters(nominal)
+    p["tau_max"] = nominal.tau_max
+    p["law"] = int(law)
+    p.update(gains)
+    return p
