@@ -1,0 +1,410 @@
+"""The controller FMU (fmu/controller) through fmpy, against closed-form numbers.
+
+The nominal arm is the vertical 2-link arm of the paper's section 3.4 (1 kg,
+1 m uniform rods, gravity -y), whose M, C q' and G are written here by hand
+(Lagrange), independently of fmu/arm. Motor inertia and friction are set
+non-zero so that M0 = M + B0 and F0 enter every check.
+"""
+from __future__ import annotations
+
+import math
+from ctypes import byref
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from cycle_runner.mpc import double_integrator, mpc_gains
+from cycle_runner.variables import LAWS
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy import extract, read_model_description  # noqa: E402
+from fmpy.fmi1 import FMICallException  # noqa: E402
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE,  # noqa: E402
+                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                       fmi2CallbackLoggerTYPE)
+
+G = 9.81
+B0 = np.array([0.02, 0.03])     # motor inertia
+FV = np.array([0.05, 0.04])     # motor viscous friction
+FC = np.array([0.05, 0.06])     # motor Coulomb friction
+VC = 0.01                       # Coulomb velocity scale
+
+ARM = {
+    "dh_a": [1.0, 1.0], "dh_alpha": [0.0, 0.0], "dh_d": [0.0, 0.0], "dh_offset": [0.0, 0.0],
+    "mass": [1.0, 1.0], "com": [-0.5, 0.0, 0.0, -0.5, 0.0, 0.0],
+    "inertia": [0.0, 1 / 12, 1 / 12, 0.0, 0.0, 0.0] * 2, "gravity": [0.0, -G, 0.0],
+    "motor_inertia": list(B0), "motor_viscous": list(FV), "motor_coulomb": list(FC),
+    "coulomb_velocity": VC,
+}
+
+
+# ---------------------------------------------------------------- the arm by hand
+
+def mass_matrix(q):
+    c2 = math.cos(q[1])
+    i = 1 / 12
+    m11 = 0.25 + i + 1.0 + 0.25 + c2 + i
+    m12 = 0.25 + 0.5 * c2 + i
+    m22 = 0.25 + i
+    return np.array([[m11, m12], [m12, m22]])
+
+
+def coriolis(q, dq):
+    h = -0.5 * math.sin(q[1])
+    return np.array([h * (2 * dq[0] * dq[1] + dq[1] ** 2), -h * dq[0] ** 2])
+
+
+def gravity(q):
+    c1, c12 = math.cos(q[0]), math.cos(q[0] + q[1])
+    return np.array([1.5 * G * c1 + 0.5 * G * c12, 0.5 * G * c12])
+
+
+def m0(q):
+    return mass_matrix(q) + np.diag(B0)
+
+
+def f0(dq):
+    return FV * dq + FC * np.tanh(np.asarray(dq) / VC)
+
+
+def rest(q, dq):
+    """C0 q' + G0 + F0."""
+    return coriolis(q, dq) + gravity(q) + f0(dq)
+
+
+def table1_P(x1, x2, alpha=3.0, rho=1.4):
+    """Table 1 defuzzified at (x1, x2): rows sigma NL..PL, columns sigma' NL..PL."""
+    levels = np.array([[1, 1, 1, .5, 0], [1, .5, .5, 0, -.5], [.5, .5, 0, -.5, -.5],
+                       [.5, 0, -.5, -.5, -.5], [0, -.5, -1, -1, -1]])
+    c = alpha * np.arange(-2, 3)
+    g1 = np.exp(-((np.clip(x1, -6, 6) - c) / rho) ** 2)
+    g2 = np.exp(-((np.clip(x2, -6, 6) - c) / rho) ** 2)
+    gamma = np.outer(g1, g2) / (g1.sum() * g2.sum())
+    return float((gamma * levels).sum())
+
+
+# ---------------------------------------------------------------- the FMU
+
+@pytest.fixture(scope="module")
+def fmu(tmp_path_factory):
+    from cycle_runner.fmus import build_fmu
+    built = build_fmu("controller", 2)
+    md = read_model_description(str(built.path))
+    unzip = extract(str(built.path), unzipdir=str(tmp_path_factory.mktemp("ctl")))
+    return md, unzip
+
+
+class Controller:
+    """One controller instance: parameters and inputs by base name, arrays flat."""
+
+    def __init__(self, fmu, params=None, inputs=None, start=0.0, log=None):
+        md, unzip = fmu
+        self.vars = {}
+        for v in md.modelVariables:
+            base = v.name.split("[")[0]
+            self.vars.setdefault(base, []).append(v)
+        self.messages: list[str] = [] if log is None else log
+
+        def logger(env, name, status, category, message):
+            self.messages.append(message.decode())
+
+        self._cb = fmi2CallbackFunctions()
+        self._cb.logger = fmi2CallbackLoggerTYPE(logger)
+        self._cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        self._cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        from fmpy.logging import addLoggerProxy
+        addLoggerProxy(byref(self._cb))
+
+        self.s = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
+                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName="ctl")
+        self.s.instantiate(callbacks=self._cb, loggingOn=True)
+        self.t = start
+        self.s.setupExperiment(startTime=start)
+        self.s.enterInitializationMode()
+        self.set({**ARM, **(params or {})})
+        self.set(inputs or {})
+        self.s.exitInitializationMode()
+
+    def set(self, values: dict):
+        for name, value in values.items():
+            vs = self.vars[name]
+            vals = list(np.atleast_1d(value).ravel())
+            assert len(vals) == len(vs), name
+            vrs = [v.valueReference for v in vs]
+            if vs[0].type == "Integer":
+                self.s.setInteger(vrs, [int(x) for x in vals])
+            else:
+                self.s.setReal(vrs, [float(x) for x in vals])
+
+    def get(self, name) -> np.ndarray:
+        return np.array(self.s.getReal([v.valueReference for v in self.vars[name]]))
+
+    def step(self, h=1e-3):
+        self.s.doStep(self.t, h)
+        self.t += h
+
+    def close(self):
+        self.s.terminate()
+        self.s.freeInstance()
+
+
+Q = np.array([0.5, 0.5])
+
+
+def inputs(q=Q, dq=(0.0, 0.0), q_ref=None, dq_ref=(0.0, 0.0), ddq_ref=(0.0, 0.0)):
+    return {"q": q, "dq": dq, "q_ref": q if q_ref is None else q_ref,
+            "dq_ref": dq_ref, "ddq_ref": ddq_ref}
+
+
+# ---------------------------------------------------------------- tests
+
+@pytest.mark.parametrize("law", sorted(LAWS))
+def test_on_reference_at_rest_sigma_zero_and_tau_is_gravity(fmu, law):
+    c = Controller(fmu, {"law": LAWS[law]}, inputs())
+    for _ in range(3):
+        c.step()
+    np.testing.assert_allclose(c.get("sigma"), 0.0, atol=1e-15)
+    # FASTSMC adds M0 P with P(0, 0) of Table 1 ~ 1e-10 (the table is not exactly odd).
+    assert np.max(np.abs(c.get("fuzzy"))) < 1e-9
+    np.testing.assert_allclose(c.get("tau"), gravity(Q), rtol=0, atol=1e-8)
+    c.close()
+
+
+def test_smc_tau_is_the_computed_torque_formula(fmu):
+    lam, k, phi, psi = 5.0, 8.0, 0.005, 1.0
+    q, dq = np.array([0.51, 0.48]), np.array([0.2, -0.1])
+    q_ref, dq_ref, ddq_ref = np.array([0.5, 0.5]), np.array([0.25, 0.0]), np.array([0.3, -0.2])
+    e, de = q - q_ref, dq - dq_ref
+    # joint 1 inside the boundary layer, joint 2 saturated
+    q[0] = q_ref[0] + (0.002 - de[0]) / lam
+    e = q - q_ref
+    sigma = psi * (de + lam * e)
+    assert abs(sigma[0]) < phi < abs(sigma[1])
+    v = -k * np.clip(sigma / phi, -1, 1)
+    tau = m0(q) @ (ddq_ref - lam * de + v / psi) + rest(q, dq)
+
+    c = Controller(fmu, {"law": LAWS["smc"], "lambda": lam, "smc_k": k, "smc_phi": phi},
+                   inputs(q, dq, q_ref, dq_ref, ddq_ref))
+    np.testing.assert_allclose(c.get("tau"), tau, rtol=1e-12)   # outputs after initialisation
+    c.step()
+    np.testing.assert_allclose(c.get("sigma"), sigma, rtol=1e-12)
+    np.testing.assert_allclose(c.get("tau"), tau, rtol=1e-12)
+    np.testing.assert_allclose(c.get("gain"), 0.0, atol=0)
+    c.close()
+
+
+def test_smc_disturbance_estimate_is_5ms_lowpass_of_switching_term(fmu):
+    k, h, n = 8.0, 1e-3, 7
+    q_ref = np.array([0.4, 0.6])
+    q = q_ref + np.array([0.1, -0.1])     # saturated: v = -k sgn(sigma)
+    c = Controller(fmu, {"law": LAWS["smc"]}, inputs(q, q_ref=q_ref))
+    for _ in range(n + 1):
+        c.step(h)
+    # the output at step n+1 uses the filter after n steps of the held input v
+    v = -k * np.sign(q - q_ref)
+    expected = -m0(q) @ (v * (1 - math.exp(-n * h / 0.005)))
+    np.testing.assert_allclose(c.get("disturbance"), expected, rtol=1e-12)
+    c.close()
+
+
+def test_stsmc_integral_and_disturbance_estimate(fmu):
+    omega0, h, n = 40.0, 1e-3, 10
+    q_ref = np.array([0.4, 0.6])
+    q = q_ref + np.array([0.01, -0.04])
+    sigma = 5.0 * (q - q_ref)
+    c = Controller(fmu, {"law": LAWS["stsmc"], "stsmc_omega0": omega0}, inputs(q, q_ref=q_ref))
+    for _ in range(n + 1):
+        c.step(h)
+    w = -n * h * 1.1 * omega0 * np.sign(sigma)
+    v = -1.5 * math.sqrt(omega0) * np.sqrt(np.abs(sigma)) * np.sign(sigma) + w
+    np.testing.assert_allclose(c.get("disturbance"), -m0(q) @ w, rtol=1e-12)
+    np.testing.assert_allclose(c.get("tau"), m0(q) @ v + rest(q, np.zeros(2)),
+                               rtol=1e-12)
+    c.close()
+
+
+def fastsmc_case(fmu, h1, theta, params=None):
+    """FASTSMC with e' = 0 and e = theta / lambda held: returns the controller
+    after its first step and the inputs."""
+    lam = 5.0
+    q_ref = np.array([0.4, 0.6])
+    q = q_ref + np.asarray(theta) / lam
+    c = Controller(fmu, {"law": LAWS["fastsmc"], **(params or {})}, inputs(q, q_ref=q_ref))
+    c.step(h1)
+    return c, q
+
+
+def test_fastsmc_sigma_is_zero_at_first_step_then_follows_the_decay(fmu):
+    beta, h1, h2 = 5.0, 0.1, 1e-3
+    theta = np.array([0.1, -0.25])
+    c, q = fastsmc_case(fmu, h1, theta)
+    np.testing.assert_array_equal(c.get("sigma"), [0.0, 0.0])
+    # first step: w = 0, sigma = 0, c(0) = beta theta(0), v = P
+    P = c.get("fuzzy")
+    np.testing.assert_allclose(c.get("tau"), m0(q) @ (-beta * theta + P) + rest(q, np.zeros(2)),
+                               rtol=1e-12)
+    np.testing.assert_allclose(c.get("gain"), 3.0, rtol=0, atol=0)   # L(0) = k0
+    c.step(h2)
+    np.testing.assert_allclose(c.get("sigma"), theta * (1 - math.exp(-beta * h1)), rtol=1e-12)
+    c.close()
+
+
+def test_fastsmc_switching_is_the_arctangent(fmu):
+    beta, h1, eps_phi, psi = 5.0, 0.1, 3e-4, 1.0
+    # sigma at the second step = theta (1 - exp(-beta h1)) = eps_phi, 4 eps_phi
+    target = np.array([eps_phi, -4 * eps_phi])
+    theta = target / (1 - math.exp(-beta * h1))
+    c, q = fastsmc_case(fmu, h1, theta)
+    c.step()
+    sigma = c.get("sigma")
+    np.testing.assert_allclose(sigma, target, rtol=1e-12)
+    # After step 1 (sigma = 0): w = 0, L = k0 = 3 (s = k0 - 0 - eps = 0).
+    acc = np.linalg.solve(m0(q), c.get("tau") - rest(q, np.zeros(2)))
+    v = psi * (acc + beta * theta * math.exp(-beta * h1))
+    phi = -(v - c.get("fuzzy")) / (1.5 * math.sqrt(3.0) * np.sqrt(np.abs(sigma)))
+    np.testing.assert_allclose(phi, [0.5, -2 / math.pi * math.atan(4.0)], rtol=1e-9)
+    assert abs(phi[0] - math.tanh(1.0)) > 0.25          # tanh would give 0.7616
+    c.close()
+
+
+@pytest.mark.parametrize("sigma2", [0.04, -0.015, 0.5])
+def test_fuzzy_output_at_start_is_table1_defuzzification(fmu, sigma2):
+    beta, h1 = 5.0, 0.1
+    theta = np.array([sigma2, 0.5 * sigma2]) / (1 - math.exp(-beta * h1))
+    c, q = fastsmc_case(fmu, h1, theta)
+    P1 = c.get("fuzzy")                        # at sigma = 0, sigma' estimate = 0
+    np.testing.assert_allclose(P1, table1_P(0.0, 0.0), atol=1e-15)
+    c.step()
+    sigma = c.get("sigma")
+    # Psi unchanged by step 1 (sigma = 0); L = 3: l1 = 1.5 sqrt(3)
+    phi = 2 / math.pi * np.arctan(sigma / 3e-4)
+    dsig = -1.5 * math.sqrt(3.0) * np.sqrt(np.abs(sigma)) * phi + P1
+    expected = [table1_P(60 * s, 6 * d) for s, d in zip(sigma, dsig)]
+    np.testing.assert_allclose(c.get("fuzzy"), expected, rtol=1e-12, atol=1e-15)
+    if abs(sigma2) < 0.1:                            # unclamped: away from the table's zero
+        assert np.min(np.abs(expected)) > 0.01
+    c.close()
+
+
+def test_fastsmc_adaptive_gain_follows_the_euler_scheme(fmu):
+    # On the reference at rest sigma = 0, so u_eq = 0 and L relaxes to eps.
+    k0, eps, r0, gamma, h, n = 10.0, 3.0, 3.0, 5.0, 1e-3, 1200
+    c = Controller(fmu, {"law": LAWS["fastsmc"], "k0": k0}, inputs())
+    L, r, got, want = k0, 0.0, [], []
+    for _ in range(n):
+        c.step(h)
+        got.append(c.get("gain")[0])
+        want.append(L)
+        s = L - eps
+        L, r = min(max(L - h * (r0 + r) * math.atan(s), 0.05), 50.0), min(r + h * gamma * abs(s), 500.0)
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+    assert abs(got[-1] - eps) < 1e-3 and abs(got[0] - eps) > 6.9   # settles at eps
+    c.close()
+
+
+def test_mpc_law_and_saturation(fmu):
+    kp, kd, tau_max = np.array([100.0, 80.0]), np.array([20.0, 18.0]), np.array([30.0, 30.0])
+    q_ref = np.array([0.4, 0.6])
+    q, dq = q_ref + np.array([0.01, -0.02]), np.array([0.1, 0.3])
+    dq_ref, ddq_ref = np.array([0.0, 0.2]), np.array([0.5, -0.4])
+    e, de = q - q_ref, dq - dq_ref
+    tau = m0(q) @ (ddq_ref - kp * e - kd * de) + rest(q, dq)
+    params = {"law": LAWS["mpc"], "mpc_kp": kp, "mpc_kd": kd, "tau_max": tau_max}
+    c = Controller(fmu, params, inputs(q, dq, q_ref, dq_ref, ddq_ref))
+    c.step()
+    assert np.all(np.abs(tau) < tau_max)
+    np.testing.assert_allclose(c.get("tau"), tau, rtol=1e-12)
+    q = q_ref + np.array([1.0, -1.0])              # large error: saturates
+    c.set({"q": q})
+    c.step()
+    raw = m0(q) @ (ddq_ref - kp * (q - q_ref) - kd * de) + rest(q, dq)
+    assert np.all(np.abs(raw) > tau_max)
+    np.testing.assert_allclose(c.get("tau"), np.clip(raw, -tau_max, tau_max), rtol=0, atol=0)
+    c.close()
+
+
+@pytest.mark.parametrize("params, name", [
+    ({"law": 0}, "law"), ({"law": 5}, "law"), ({"lambda": -1.0}, "lambda"),
+    ({"eps_phi": 0.0}, "eps_phi"), ({"mu": 0.6}, "mu"), ({"k0": 60.0}, "k0"),
+    ({"mass": [1.0, 0.0]}, "mass[2]"), ({"law": 1, "smc_phi": 0.0}, "smc_phi"),
+])
+def test_invalid_parameters_give_fmi_error_naming_them(fmu, params, name):
+    log: list[str] = []
+    with pytest.raises(FMICallException) as info:
+        Controller(fmu, params, inputs(), log=log)
+    assert info.value.status == 3                  # fmi2Error, not a crash
+    assert sum(f"parameter {name} = " in m for m in log) == 1, log
+
+
+def test_invalid_parameter_message_gives_the_value(fmu):
+    log: list[str] = []
+    with pytest.raises(FMICallException) as info:
+        Controller(fmu, {"mu": 0.6}, inputs(), log=log)
+    assert info.value.status == 3
+    assert sum("parameter mu = 0.6 is invalid: must satisfy 0 < mu < 1/beta0" in m
+               for m in log) == 1, log
+
+
+def test_non_spd_nominal_mass_matrix_is_an_error(fmu):
+    log: list[str] = []
+    bad = {"inertia": [0.0, 1 / 12, -5.0, 0.0, 0.0, 0.0] * 2}
+    with pytest.raises(FMICallException) as info:
+        Controller(fmu, bad, inputs(), log=log)
+    assert info.value.status == 3
+    assert sum("not positive definite" in m for m in log) == 1, log
+
+
+def test_fmu_state_restore_repeats_the_steps_exactly(fmu):
+    c = Controller(fmu, {"law": LAWS["fastsmc"]}, inputs())
+    q_ref = np.array([0.4, 0.6])
+
+    def drive(k):
+        t = k * 1e-3
+        c.set({"q": q_ref + 0.01 * np.array([math.sin(20 * t), math.cos(13 * t)]),
+               "dq": 0.2 * np.array([math.cos(20 * t), -math.sin(13 * t)]), "q_ref": q_ref})
+        c.step()
+        return np.concatenate([c.get("tau"), c.get("gain"), c.get("fuzzy")])
+
+    for k in range(50):
+        drive(k)
+    state, t_saved = c.s.getFMUstate(), c.t
+    first = np.array([drive(k) for k in range(50, 60)])
+    c.s.setFMUstate(state)
+    c.t = t_saved
+    again = np.array([drive(k) for k in range(50, 60)])
+    c.s.freeFMUstate(state)
+    np.testing.assert_array_equal(first, again)
+    assert np.ptp(first[:, 2]) > 0.0                # the adaptive gain moved
+    c.close()
+
+
+# ---------------------------------------------------------------- MPC gains
+
+@pytest.mark.parametrize("h, qw, qdw, rw", [(1e-3, 1e4, 1.0, 1.0), (1e-2, 400.0, 10.0, 0.1)])
+def test_mpc_gains_tend_to_the_discrete_lqr(h, qw, qdw, rw):
+    a, b = double_integrator(h)
+    qm, rm = np.diag([qw, qdw]), np.array([[rw]])
+    p = scipy.linalg.solve_discrete_are(a, b, qm, rm)
+    k_lqr = np.linalg.solve(rm + b.T @ p @ b, b.T @ p @ a).ravel()
+    errs = [np.max(np.abs(np.array(mpc_gains(h, n, qw, qdw, rw)) - k_lqr) / np.abs(k_lqr))
+            for n in (10, 100, 1000, 5000)]
+    assert errs[0] > 0.1                             # a short horizon is far from LQR
+    assert all(e2 <= e1 + 1e-15 for e1, e2 in zip(errs, errs[1:]))
+    assert errs[-1] < 1e-9
+
+
+def test_mpc_gains_one_step_horizon_closed_form():
+    h, qw, qdw, rw = 0.01, 100.0, 2.0, 0.5
+    # N = 1: K = B^T Q A / (R + B^T Q B)
+    b = np.array([h * h / 2, h])
+    kp = qw * b[0] / (rw + qw * b[0] ** 2 + qdw * b[1] ** 2)
+    kd = (qw * b[0] * h + qdw * b[1]) / (rw + qw * b[0] ** 2 + qdw * b[1] ** 2)
+    np.testing.assert_allclose(mpc_gains(h, 1, qw, qdw, rw), (kp, kd), rtol=1e-14)
+
+
+def test_mpc_gains_reject_bad_arguments():
+    for args in [(0.0, 10, 1, 1, 1), (1e-3, 0, 1, 1, 1), (1e-3, 10, 1, 1, 0.0)]:
+        with pytest.raises(ValueError):
+            mpc_gains(*args)
+    assert mpc_gains(1e-3, 1, 0.0, 0.0, 1.0) == (0.0, 0.0)
