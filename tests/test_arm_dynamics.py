@@ -179,3 +179,23 @@ def test_cholesky_factor_and_solve(arms):
     assert worst < 1e-9, worst
     A = -np.eye(spec.n)
     assert arm.cholesky(A)[0] == -1
+
+
+@pytest.mark.parametrize("factory", ["paper_4dof_arm", "two_link_arm"])
+def test_c_arm_matches_python_robot_model(factory, tmp_path):
+    """The C model and cycle_runner.robot (used by IK and the stiffness model)
+    agree on the project's own arms: tool position, Jacobian, RNEA, M."""
+    from cycle_runner import robot
+    model = getattr(robot, factory)()
+    spec = ArmSpec(a=model.dh[:, 0], alpha=model.dh[:, 1], d=model.dh[:, 2], offset=model.dh[:, 3],
+                   mass=model.mass, com=model.com, inertia=model.inertia, gravity=model.gravity)
+    arm = CArm(build(tmp_path, spec.n), spec)
+    worst = 0.0
+    for q, dq, ddq in random_states(spec.n, 10):
+        n = spec.n
+        worst = max(worst,
+                    rel_err(arm.point(q, n, model.tool_point), robot.tool_position(model, q)),
+                    rel_err(arm.jacobian(q, n, model.tool_point), robot.point_jacobian(model, q)),
+                    rel_err(arm.rnea(q, dq, ddq, 1.0), robot.inverse_dynamics(model, q, dq, ddq)),
+                    rel_err(arm.mass_matrix(q), robot.mass_matrix(model, q)))
+    assert worst < RTOL, worst
