@@ -191,7 +191,9 @@ class CoSimulation:
         self._meas_offset = p_cols["q"].start
         self._tau_offset = c_cols["tau"].start
         self.plant_columns, self.controller_columns = p_cols, c_cols
-        self.controller_time = 0.0
+        # Clocks count steps so that t = steps * h exactly, however a run is split.
+        self.controller_steps = 0
+        self.plant_steps = 0
         self._plant_start_state = None
 
     @staticmethod
@@ -208,7 +210,8 @@ class CoSimulation:
         self.plant.initialize(0.0)
         self.controller.initialize(0.0)
         self._plant_start_state = self.plant.get_state()
-        self.controller_time = 0.0
+        self.controller_steps = 0
+        self.plant_steps = 0
 
     def allocate(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
         """Blocks for one run of `steps` steps: plant outputs (steps + 1 rows), controller outputs."""
@@ -221,11 +224,12 @@ class CoSimulation:
         """Run len(reference) steps; returns the number of steps completed.
 
         reference: (N, 3n) rows [q_ref, dq_ref, ddq_ref] at t_k; force: (N, 3) N, base frame.
-        The plant starts from its initial state (restore_plant) at plant time 0;
-        the controller goes on from where it stopped, on its own clock.
+        The plant starts from its initial state at plant time 0 (restore_plant)
+        or goes on; the controller goes on from where it stopped, on its own clock.
         Raises CosimError (with steps_done) on a status worse than Warning.
         """
         steps = reference.shape[0]
+        h = self.step
         reference = np.ascontiguousarray(reference, dtype=float)
         force = np.ascontiguousarray(force, dtype=float)
         if reference.shape[1] != 3 * self.ndof or force.shape != (steps, 3):
@@ -234,6 +238,7 @@ class CoSimulation:
             raise ValueError("blocks are too small for the run")
         if restore_plant:
             self.plant.set_state(self._plant_start_state)
+            self.plant_steps = 0
         p, c = self.plant, self.controller
         cp, cc = p.component, c.component
         get_p, set_p, step_p = p.c_get_real, p.c_set_real, p.c_do_step
@@ -250,13 +255,13 @@ class CoSimulation:
         fb, f_stride = force.ctypes.data, force.strides[0]
         meas_off = self._meas_offset * 8
         tau_off = self._tau_offset * 8
-        h = self.step
-        t_c0 = self.controller_time
+        kc0, kp0 = self.controller_steps, self.plant_steps
+        t_c0, t_p0 = kc0 * h, kp0 * h
         jacobi = self.coupling == "jacobi"
         # The plant's outputs at its initial time, and (Jacobi) the controller's last tau.
         status = get_p(cp, vr_pout, n_pout, pb)
         if status > 1:
-            self._fail(p, "fmi2GetReal", 0.0, status, 0)
+            self._fail(p, "fmi2GetReal", t_p0, status, 0)
         if jacobi:
             held_tau = np.zeros(self.ndof)
             status = get_c(cc, self._vr_ctrl_tau.ctypes.data, self.ndof, held_tau.ctypes.data)
@@ -266,8 +271,8 @@ class CoSimulation:
         k = 0
         try:
             for k in range(steps):
-                t_p = k * h
-                t_c = t_c0 + k * h
+                t_p = (kp0 + k) * h
+                t_c = (kc0 + k) * h
                 prow = pb + k * p_stride
                 crow = cb + k * c_stride
                 status = set_c(cc, vr_meas, n_meas, prow + meas_off)
@@ -312,8 +317,23 @@ class CoSimulation:
                     self._fail(p, "fmi2GetReal", t_p + h, status, k)
             k = steps
         finally:
-            self.controller_time = t_c0 + k * h
+            self.controller_steps = kc0 + k
+            self.plant_steps = kp0 + k
         return steps
+
+    def save_state(self) -> tuple:
+        """A snapshot of both FMUs and the clocks, for restore_state."""
+        return (self.controller.get_state(), self.plant.get_state(),
+                self.controller_steps, self.plant_steps)
+
+    def restore_state(self, snapshot: tuple) -> None:
+        ctrl, plant, self.controller_steps, self.plant_steps = snapshot
+        self.controller.set_state(ctrl)
+        self.plant.set_state(plant)
+
+    @property
+    def controller_time(self) -> float:
+        return self.controller_steps * self.step
 
     def _fail(self, inst: FMUInstance, call: str, time: float, status: int, steps_done: int):
         raise CosimError(inst.name, call, time, status, inst.log.last_error(), steps_done)

@@ -1,0 +1,172 @@
+"""The FMI 2.0 layer shared by both FMUs: validation, archive contents, no
+global state, independent instances, FMU state save/restore, call-order and
+input checks returning FMI errors with a log message."""
+from __future__ import annotations
+
+import subprocess
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from cycle_runner.cosim import CoSimulation, CosimError, FMUInstance
+from cycle_runner.fmu_parameters import controller_parameters, plant_parameters
+from cycle_runner.fmus import build_fmu, validate
+from cycle_runner.robot import paper_4dof_arm, two_link_arm
+from cycle_runner.variables import LAWS
+
+KINDS = ("plant", "controller")
+
+
+@pytest.fixture(scope="module", params=[2, 4])
+def built(request):
+    return {k: build_fmu(k, request.param) for k in KINDS}
+
+
+def two_link_system(coupling="gauss-seidel", law="fastsmc", name=""):
+    arm = two_link_arm()
+    plant = FMUInstance(build_fmu("plant", 2), f"plant{name}")
+    ctrl = FMUInstance(build_fmu("controller", 2), f"controller{name}")
+    plant.set_parameters(plant_parameters(arm, [0.5, 0.5], torque_error_amplitude=0.2,
+                                          torque_error_shape=2))
+    ctrl.set_parameters(controller_parameters(arm, LAWS[law], {"lambda": 5.0}))
+    sim = CoSimulation(ctrl, plant, 1e-3, coupling)
+    sim.initialize()
+    return sim
+
+
+def two_link_reference(steps, h=1e-3, t0=0.0):
+    t = t0 + np.arange(steps) * h
+    return np.column_stack([np.cos(0.5 * t), 2 * np.sin(0.5 * t), -0.5 * np.sin(0.5 * t),
+                            np.cos(0.5 * t), -0.25 * np.cos(0.5 * t), -0.5 * np.sin(0.5 * t)])
+
+
+def run(sim, steps, t0=0.0, restore=True):
+    pb, cb = sim.allocate(steps)
+    sim.run(two_link_reference(steps, t0=t0), np.zeros((steps, 3)), pb, cb, restore_plant=restore)
+    return pb, cb
+
+
+def test_fmpy_validate_finds_no_problems(built):
+    for kind in KINDS:
+        assert validate(built[kind].path) == []
+
+
+def test_archive_holds_binary_sources_and_description(built):
+    for kind in KINDS:
+        with zipfile.ZipFile(built[kind].path) as z:
+            names = set(z.namelist())
+        model = built[kind].model.model_name
+        assert {"modelDescription.xml", f"binaries/linux64/{model}.so", "sources/fmi2_layer.c",
+                "sources/arm.c", "sources/model.c", "sources/variables.h",
+                "sources/fmi2Functions.h"} <= names
+
+
+def _library(tmp_path, built_fmu):
+    with zipfile.ZipFile(built_fmu.path) as z:
+        z.extractall(tmp_path)
+    return tmp_path / "binaries" / "linux64" / f"{built_fmu.model.model_name}.so"
+
+
+def test_binary_needs_only_libc_and_libm_and_holds_no_writable_globals(built, tmp_path):
+    for kind in KINDS:
+        lib = _library(tmp_path / kind, built[kind])
+        dyn = subprocess.run(["readelf", "-d", str(lib)], capture_output=True, text=True).stdout
+        needed = sorted(line.split("[")[1].rstrip("]") for line in dyn.splitlines() if "NEEDED" in line)
+        assert set(needed) <= {"libc.so.6", "libm.so.6"}
+        table = subprocess.run(["objdump", "-t", str(lib)], capture_output=True, text=True).stdout
+        writable = [line.split()[-1] for line in table.splitlines()
+                    if len(line.split()) >= 4 and line.split()[3] in (".data", ".bss")]
+        # Only the C runtime's own bookkeeping symbols live in writable sections.
+        assert set(writable) <= {"completed.0", "__dso_handle", "__TMC_END__"}, writable
+        exported = subprocess.run(["nm", "-D", "--defined-only", str(lib)], capture_output=True,
+                                  text=True).stdout
+        names = {line.split()[-1] for line in exported.splitlines()}
+        assert all(n.startswith("fmi2") or n.startswith("_") for n in names), names
+        assert len([n for n in names if n.startswith("fmi2")]) == 34  # the whole FMI 2.0 CS API
+
+
+def test_two_instances_in_one_process_match_one_alone():
+    alone = two_link_system(name="-alone")
+    pa, ca = run(alone, 3000)
+    alone.free()
+    first, second = two_link_system(name="-a"), two_link_system(coupling="gauss-seidel", law="smc", name="-b")
+    # Interleave the two systems step for step: state must not leak between instances.
+    p1, c1 = first.allocate(3000)
+    p2, c2 = second.allocate(3000)
+    ref, f = two_link_reference(3000), np.zeros((3000, 3))
+    for k in range(0, 3000, 500):
+        first.run(ref[k:k + 500], f[k:k + 500], p1[k:], c1[k:], restore_plant=(k == 0))
+        second.run(ref[k:k + 500], f[k:k + 500], p2[k:], c2[k:], restore_plant=(k == 0))
+    # Plant time restarts at 0 with restore only; without it the plant goes on.
+    assert np.array_equal(p1, pa)
+    assert np.array_equal(c1, ca)
+    assert not np.array_equal(c2, ca)  # the other instance ran another law
+    first.free()
+    second.free()
+
+
+def test_saved_state_reproduces_the_continuation_exactly():
+    sim = two_link_system(name="-state")
+    run(sim, 1000)
+    snapshot = sim.save_state()
+    saved_plant = snapshot[1]
+    pa, ca = run(sim, 1000, t0=1.0, restore=False)
+    sim.restore_state(snapshot)
+    pb, cb = run(sim, 1000, t0=1.0, restore=False)
+    assert np.array_equal(pa, pb)
+    assert np.array_equal(ca, cb)
+    # Serialized and deserialized, the state is the same bytes.
+    slave = sim.plant.slave
+    raw = slave.serializeFMUstate(saved_plant)
+    back = slave.deSerializeFMUstate(raw)
+    assert bytes(slave.serializeFMUstate(back)) == bytes(raw)
+    sim.free()
+
+
+def test_nan_input_is_an_fmi_error_with_a_log_message():
+    sim = two_link_system(name="-nan")
+    steps = 50
+    pb, cb = sim.allocate(steps)
+    ref = two_link_reference(steps)
+    ref[20, 0] = np.nan
+    with pytest.raises(CosimError) as err:
+        sim.run(ref, np.zeros((steps, 3)), pb, cb)
+    assert err.value.fmu == "controller-nan"
+    assert "q_ref[1] = nan is not a finite number" in str(err.value)
+    assert err.value.time == pytest.approx(0.020)
+    sim.free()
+
+
+def test_wrong_call_order_and_bad_parameter_are_fmi_errors():
+    inst = FMUInstance(build_fmu("controller", 2), "order")
+    with pytest.raises(FMICallException):
+        inst.slave.doStep(0.0, 1e-3)  # before initialisation
+    assert "fmi2DoStep: not allowed in the current state" in inst.log.last_error()
+    with pytest.raises(FMICallException):
+        inst.slave.getReal([0])  # outputs are not readable before initialisation
+    inst.set_parameters({"law": 9})
+    with pytest.raises(CosimError) as err:
+        inst.initialize()
+    assert "law" in str(err.value)
+    inst.slave.freeInstance()
+
+    plant = FMUInstance(build_fmu("plant", 2), "bad-plant")
+    plant.set_parameters(plant_parameters(two_link_arm(), [0.5, 0.5]))
+    plant.set_parameters({"substeps": 0})
+    with pytest.raises(CosimError) as err:
+        plant.initialize()
+    assert "substeps" in str(err.value)
+    plant.slave.freeInstance()
+
+
+def test_step_must_continue_from_the_last_communication_point():
+    inst = FMUInstance(build_fmu("plant", 4), "jump")
+    inst.set_parameters(plant_parameters(paper_4dof_arm(), [0.0, 0.8, -1.6, -0.8]))
+    inst.initialize()
+    inst.slave.doStep(0.0, 1e-3)
+    with pytest.raises(FMICallException):
+        inst.slave.doStep(0.5, 1e-3)
+    assert "does not continue from 0.001" in inst.log.last_error()
+    inst.free()
