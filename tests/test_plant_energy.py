@@ -183,3 +183,80 @@ def test_bad_integer_parameter_is_refused(plant_fmu, name, value):
     with pytest.raises(FMICallException):
         p.initialize()
     p.s.freeInstance()
+
+
+def test_saturation_and_sin2_pulse_torque_error(plant_fmu):
+    """sat(tau), the saturated flags and tau_d = 0.2 sat(tau) p(t), p a sin^2
+    pulse of 0.5 s every 2 s evaluated at the start of each step (held)."""
+    tau_max = [6.0, 8.4, 6.0, 6.0]
+    reals = {f"tau_max[{i + 1}]": v for i, v in enumerate(tau_max)}
+    reals.update({"torque_error_amplitude": 0.2, "torque_error_period": 2.0, "torque_error_width": 0.5})
+    p = Plant(plant_fmu, reals=reals, integers={"torque_error_shape": 2})
+    p.initialize()
+    tau = np.array([10.0, -2.0, 0.5, -7.0])
+    sat = np.clip(tau, -np.array(tau_max), tau_max)
+    worst = 0.0
+    for k in range(2600):
+        t = p.t
+        p.set("tau", tau)
+        p.step()
+        phase = t % 2.0
+        pulse = np.sin(np.pi * phase / 0.5) ** 2 if phase < 0.5 else 0.0
+        worst = max(worst, np.abs(p.get("tau_error") - 0.2 * sat * pulse).max())
+        if k == 0:
+            assert np.array_equal(p.get("tau_applied"), sat)
+            assert np.array_equal(p.get("saturated"), [1.0, 0.0, 0.0, 1.0])
+    p.close()
+    assert worst < 1e-12, worst
+
+
+def test_encoder_quantizes_motor_angle(plant_fmu):
+    counts = 4096
+    lsb = 2 * np.pi / counts
+    exact, quantized = Plant(plant_fmu), Plant(plant_fmu, integers={"encoder_counts": counts})
+    for p in (exact, quantized):
+        p.initialize()
+        p.step(200)
+    q, qe = quantized.get("q"), exact.get("q")
+    exact.close()
+    quantized.close()
+    assert np.abs(q / lsb - np.round(q / lsb)).max() < 1e-9
+    assert np.abs(q - qe).max() <= 0.5 * lsb + 1e-15
+
+
+def test_torque_noise_is_seeded_and_has_its_deviation(plant_fmu):
+    def run(seed):
+        p = Plant(plant_fmu, reals={"torque_noise": 0.1}, integers={"noise_seed": seed})
+        p.initialize()
+        errs = []
+        for _ in range(2000):
+            p.step()
+            errs.append(p.get("tau_error"))
+        p.close()
+        return np.array(errs)
+    a, b, c = run(7), run(7), run(8)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert abs(a.std() / 0.1 - 1.0) < 0.05, a.std()
+    assert abs(a.mean()) < 0.01, a.mean()
+
+
+def test_fmu_state_restore_repeats_the_run(plant_fmu):
+    """ModelData is plain data: a restored FMU state replays bit for bit,
+    torque noise included."""
+    p = Plant(plant_fmu, reals={"torque_noise": 0.05, "torque_error_amplitude": 0.2},
+              integers={"torque_error_shape": 1})
+    p.initialize()
+    p.set("tau", [0.5, 1.0, -0.5, 0.1])
+    p.step(50)
+    state, t0 = p.s.getFMUstate(), p.t
+    p.step(300)
+    first = np.concatenate([p.get("q_link"), p.get("dq"), p.get("tau_error"), p.get("energy", 0)])
+    p.s.setFMUstate(state)
+    p.t = t0
+    p.step(300)
+    second = np.concatenate([p.get("q_link"), p.get("dq"), p.get("tau_error"), p.get("energy", 0)])
+    p.s.freeFMUstate(state)
+    p.close()
+    assert np.abs(first).max() > 0.0
+    assert np.array_equal(first, second)
