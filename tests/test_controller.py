@@ -408,3 +408,62 @@ def test_mpc_gains_reject_bad_arguments():
         with pytest.raises(ValueError):
             mpc_gains(*args)
     assert mpc_gains(1e-3, 1, 0.0, 0.0, 1.0) == (0.0, 0.0)
+
+
+# ---------------------------------------------------------------- closed loop, 2-link case
+
+@pytest.fixture(scope="module")
+def two_link_runs():
+    """The paper's section 3.4 case with the plant FMU (DESIGN 3): rigid 2-link arm,
+    true masses +10% / -10% and inertias +10% against the nominal model, start at
+    rest at q = (0.5, 0.5), q_d = (cos 0.5t, 2 sin 0.5t), torque error 0.2 tau p(t)
+    with p a sin^2 pulse of 0.5 s every 2 s, 20 s at h = 1 ms, Gauss-Seidel."""
+    from cycle_runner.cosim import CoSimulation, FMUInstance
+    from cycle_runner.fmu_parameters import controller_parameters, plant_parameters
+    from cycle_runner.fmus import build_fmu
+    from cycle_runner.robot import two_link_arm
+
+    arm = two_link_arm()
+    true = arm.with_inertials(arm.mass * np.array([1.1, 0.9]), arm.com, arm.inertia * 1.1)
+    h, n = 1e-3, 20000
+    t = np.arange(n) * h
+    ref = np.column_stack([np.cos(.5 * t), 2 * np.sin(.5 * t), -.5 * np.sin(.5 * t),
+                           np.cos(.5 * t), -.25 * np.cos(.5 * t), -.5 * np.sin(.5 * t)])
+    kp, kd = mpc_gains(h, 2000, 1e4, 1.0, 1.0)
+    runs = {}
+    for law in ("smc", "stsmc", "fastsmc", "mpc"):
+        plant = FMUInstance(build_fmu("plant", 2), "plant")
+        ctl = FMUInstance(build_fmu("controller", 2), "controller")
+        try:
+            plant.set_parameters(plant_parameters(true, np.array([0.5, 0.5]),
+                                                  torque_error_amplitude=0.2, torque_error_shape=2))
+            gains = {"mpc_kp": [kp] * 2, "mpc_kd": [kd] * 2} if law == "mpc" else {}
+            ctl.set_parameters(controller_parameters(arm, LAWS[law], gains))
+            cs = CoSimulation(ctl, plant, h)
+            cs.initialize()
+            pb, cb = cs.allocate(n)
+            cs.run(ref, np.zeros((n, 3)), pb, cb)
+            e = pb[:n, cs.plant_columns["q"]] - ref[:, :2]
+            tau = cb[:, cs.controller_columns["tau"]]
+            runs[law] = {
+                "rms_after_5s": float(np.sqrt(np.mean(e[5000:] ** 2))),
+                "tv_per_s": float(np.abs(np.diff(tau, axis=0)).sum() / (n * h)),
+                "gain": cb[:, cs.controller_columns["gain"]],
+            }
+        finally:
+            plant.free()
+            ctl.free()
+    return runs
+
+
+def test_two_link_tracking_comparison(two_link_runs):
+    r = two_link_runs
+    # Measured: RMS after 5 s SMC 1.2e-4, STSMC 8e-7, FASTSMC 1.6e-5, MPC 1.1e-2 rad;
+    # torque total variation SMC 304, STSMC 111, FASTSMC 20, MPC 14 N m/s.
+    assert r["fastsmc"]["rms_after_5s"] < 3e-5
+    assert r["fastsmc"]["rms_after_5s"] < r["smc"]["rms_after_5s"] / 4
+    assert r["stsmc"]["rms_after_5s"] < r["fastsmc"]["rms_after_5s"]   # more accurate ...
+    assert r["fastsmc"]["tv_per_s"] < r["stsmc"]["tv_per_s"] / 3       # ... but chatters more
+    assert r["mpc"]["rms_after_5s"] > 10 * r["smc"]["rms_after_5s"]     # no robust term
+    L = r["fastsmc"]["gain"]
+    assert 3.0 <= L.min() and L.max() < 50.0                          # eps floor, below L_max
