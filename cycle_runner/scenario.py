@@ -1,0 +1,1185 @@
+"""Scenario files: YAML -> typed, frozen dataclasses, validated before anything runs.
+
+Every problem is one line, ``<file>:<line>: <dotted.field>: <what is wrong>; allowed: <what is
+allowed>``, raised as :class:`ScenarioError` (a ``ValueError``). List indices in field names are
+1-based (``robot.links[2].mass``), like joints and FMI structured names (``q[2]``).
+
+Numbers may be written as plain YAML numbers (``3e-4`` is a number here, unlike YAML 1.1) or as
+short expressions of numbers and ``pi`` (``-pi/2``), so DH tables read as they do on paper.
+"""
+from __future__ import annotations
+
+import ast
+import difflib
+import math
+import re
+from collections.abc import Hashable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable, NoReturn, Optional, Sequence, Union
+
+import numpy as np
+import yaml
+
+from .robot import ArmModel
+from .variables import LAWS, TORQUE_ERROR_SHAPES, controller_variables, plant_variables
+
+__all__ = [
+    "ScenarioError", "Scenario", "Uncertainty", "TorqueError", "Contact", "Disturbances",
+    "JointTrajectory", "ClosedCurve", "Trajectory", "Mpc", "Controller", "Cosim", "Ilc", "Cycle",
+    "Logging", "SourceFile", "load_scenario", "with_overrides", "gain_names", "compile_expression",
+    "JOINT_MODELS", "CURVE_SHAPES", "LEARNING", "COUPLINGS",
+]
+
+JOINT_MODELS = ("elastic", "rigid")
+CURVE_SHAPES = ("circle", "ellipse", "rounded_rectangle", "figure_eight", "spline")
+LEARNING = ("none", "stiffness", "ilc", "stiffness+ilc")
+COUPLINGS = ("gauss-seidel", "jacobi")
+TRAJECTORY_KINDS = ("joint", "closed_curve")
+
+
+# ----------------------------------------------------------------------------------------------
+# Errors
+
+
+class ScenarioError(ValueError):
+    """One line: ``file:line: field: what; allowed: allowed``. The CLI prints it and exits 2."""
+
+    def __init__(self, file: str, line: Optional[int], field: str, what: str, allowed: str):
+        self.file, self.line, self.field, self.what, self.allowed = file, line, field, what, allowed
+        where = f"{file}:{line}" if line else str(file)
+        # Newlines would break the one-line contract (YAML problems sometimes carry them).
+        msg = f"{where}: {field}: {what}; allowed: {allowed}"
+        super().__init__(" ".join(msg.split()))
+
+
+# ----------------------------------------------------------------------------------------------
+# The scenario
+
+
+@dataclass(frozen=True)
+class SourceFile:
+    """A file the scenario was read from, kept verbatim so logs can attach it."""
+
+    path: Path
+    text: str
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    inertial: float = 0.15      # relative bound on the plant's mass, com and inertia vs nominal
+    seed: int = 1
+
+
+@dataclass(frozen=True)
+class TorqueError:
+    amplitude: float = 0.2      # tau_d = amplitude * sat(tau) * p(t)
+    shape: str = "sine"         # key of variables.TORQUE_ERROR_SHAPES
+    period: float = 2.0         # s
+    width: float = 0.5          # s, pulse width of sin2_pulse
+
+    @property
+    def shape_code(self) -> int:
+        """The plant FMU's Integer parameter ``torque_error_shape``."""
+        return TORQUE_ERROR_SHAPES[self.shape]
+
+
+@dataclass(frozen=True)
+class Contact:
+    """The human's push: magnitude + U(-variation, variation) per cycle, ramped on and off."""
+
+    magnitude: float                    # N
+    variation: float                    # N, half-width of the per-cycle uniform variation
+    direction: tuple[float, float, float]   # unit vector, base frame (normalised by the loader)
+    link: int                           # 1..n
+    point: tuple[float, float, float]   # m, in the frame of `link`
+    ramp_on: tuple[float, float]        # s, within the cycle
+    ramp_off: tuple[float, float]       # s
+    seed: int = 1
+
+
+@dataclass(frozen=True)
+class Disturbances:
+    torque_error: TorqueError = TorqueError()
+    torque_noise: float = 0.0           # N m, standard deviation per step
+    noise_seed: int = 1
+    encoder_counts: int = 0             # counts per revolution, 0 = exact
+    contact: Optional[Contact] = None
+
+
+@dataclass(frozen=True)
+class JointTrajectory:
+    """Joint-space reference given as expressions in t (the paper's 2-link case)."""
+
+    q: tuple[str, ...]
+    dq: tuple[str, ...]
+    ddq: tuple[str, ...]
+    duration: float                     # s
+    initial_q: tuple[float, ...]        # plant start, at rest (default q(0))
+    kind: str = "joint"
+
+    @property
+    def period(self) -> float:
+        return self.duration
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, dq, ddq at times t, each of shape (n, len(t))."""
+        t = np.asarray(t, float)
+        return tuple(np.stack([compile_expression(e)(t) for e in exprs])  # type: ignore[return-value]
+                     for exprs in (self.q, self.dq, self.ddq))
+
+
+@dataclass(frozen=True)
+class ClosedCurve:
+    """A closed tool path in a horizontal plane; trajectory.py turns it into joint references.
+
+    Only the fields of the chosen shape are set; the others are None.
+    """
+
+    shape: str
+    duration: float                     # s, the curve itself (quintic timing)
+    dwell: float = 0.0                  # s at the start point after the curve
+    center: Optional[tuple[float, float, float]] = None
+    radius: Optional[float] = None                      # circle
+    semi_axes: Optional[tuple[float, float]] = None     # ellipse, figure_eight (x, y half-extents)
+    size: Optional[tuple[float, float]] = None          # rounded_rectangle (x, y full extents)
+    corner_radius: Optional[float] = None               # rounded_rectangle
+    waypoints: Optional[tuple[tuple[float, float, float], ...]] = None  # spline, base frame
+    start: Optional[tuple[float, float, float]] = None  # None: the shape's own start point
+    plane: str = "xy"
+    direction: str = "ccw"              # seen from above (+z)
+    tool_pitch: float = -math.pi / 2    # rad, -pi/2: tool pointing down
+    elbow: str = "up"
+    timing: str = "quintic"
+    kind: str = "closed_curve"
+
+    @property
+    def period(self) -> float:
+        return self.duration + self.dwell
+
+
+Trajectory = Union[JointTrajectory, ClosedCurve]
+
+
+@dataclass(frozen=True)
+class Mpc:
+    horizon: int = 20                   # steps of cosim.step
+    q_weight: float = 1e4
+    qd_weight: float = 1e2
+    r_weight: float = 1.0
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Law and gains. ``gains`` are the explicit values for ``law`` (common ``gains`` overlaid
+    with ``gains_by_law[law]``); the controller FMU's start values cover the rest."""
+
+    law: str                                        # key of variables.LAWS
+    gains: dict[str, float]                         # controller FMU parameter -> value, for `law`
+    common_gains: dict[str, float] = field(default_factory=dict)
+    gains_by_law: dict[str, dict[str, float]] = field(default_factory=dict)
+    mpc: Mpc = Mpc()
+
+    @property
+    def law_code(self) -> int:
+        """The controller FMU's Integer parameter ``law``."""
+        return LAWS[self.law]
+
+    def for_law(self, law: str) -> "Controller":
+        return replace(self, law=law, gains=_merge_gains(self.common_gains, self.gains_by_law, law))
+
+    def all_gains(self, ndof: int) -> dict[str, float]:
+        """Every gain parameter with its value: explicit ones, else the FMU's start value."""
+        return {**_gain_defaults(ndof), **self.gains}
+
+
+@dataclass(frozen=True)
+class Cosim:
+    step: float = 0.001                 # s, communication step h
+    substeps: int = 4                   # plant RK4 substeps per step
+    coupling: str = "gauss-seidel"
+    hold: float = 2.0                   # s at the start pose before cycle 1
+
+
+@dataclass(frozen=True)
+class Ilc:
+    gain: float = 0.9
+    lead: float = 0.01                  # s
+    q_cutoff: float = 3.0               # Hz, zero-phase Q filter
+
+
+@dataclass(frozen=True)
+class Cycle:
+    iterations: int = 10
+    learning: str = "none"
+    ilc: Ilc = Ilc()
+    tool_sensor_noise: float = 0.0      # m, standard deviation
+
+
+@dataclass(frozen=True)
+class Logging:
+    dir: Path = Path("logs")            # relative paths are relative to the working directory
+    rate_3d: float = 50.0               # Hz, /tf and scene topics
+    enabled: bool = True
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    path: Path
+    text: str                           # the scenario file verbatim (attached to the logs)
+    robot: ArmModel
+    trajectory: Trajectory
+    controller: Controller
+    description: str = ""
+    uncertainty: Uncertainty = Uncertainty()
+    disturbances: Disturbances = Disturbances()
+    cosim: Cosim = Cosim()
+    cycle: Cycle = Cycle()
+    logging: Logging = Logging()
+    sources: tuple[SourceFile, ...] = ()   # every file read: the scenario, then a robot file
+    # dotted field -> (file, line), so later stages can point at the line (e.g. an unreachable start)
+    locations: dict[str, tuple[str, int]] = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def ndof(self) -> int:
+        return self.robot.ndof
+
+    @property
+    def period(self) -> float:
+        """Duration of one assembly cycle, s."""
+        return self.trajectory.period
+
+    @property
+    def seeds(self) -> dict[str, int]:
+        out = {"uncertainty": self.uncertainty.seed, "noise": self.disturbances.noise_seed}
+        if self.disturbances.contact is not None:
+            out["contact"] = self.disturbances.contact.seed
+        return out
+
+    def _locate(self, dotted: str) -> tuple[str, Optional[int]]:
+        key = dotted
+        while key:
+            if key in self.locations:
+                return self.locations[key]
+            key = re.sub(r"(\[\d+\]|\.[^.\[]*)$", "", key)  # drop the last .field or [i]
+        return str(self.path), None
+
+    def where(self, dotted: str) -> str:
+        """``file:line`` of a field, or of its nearest parent that the file names."""
+        file, line = self._locate(dotted)
+        return f"{file}:{line}" if line else file
+
+    def error(self, dotted: str, what: str, allowed: str) -> ScenarioError:
+        """A ScenarioError pointing at a field, for problems found after loading (e.g. IK)."""
+        file, line = self._locate(dotted)
+        return ScenarioError(file, line, dotted, what, allowed)
+
+
+# ----------------------------------------------------------------------------------------------
+# YAML with line numbers
+
+
+class _Map(dict):
+    """A mapping that remembers where its keys are."""
+
+    line: int
+    key_lines: dict
+    duplicates: list  # (key, line, first line)
+
+
+class _Seq(list):
+    line: int
+    item_lines: list
+
+
+class _LineLoader(yaml.SafeLoader):
+    """SafeLoader that records the line of every mapping key and sequence item."""
+
+
+# YAML 1.1 wants a dot and a signed exponent ("3e-4" would be a string); accept YAML 1.2 floats.
+_LineLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+
+def _construct_map(loader: yaml.SafeLoader, node: yaml.MappingNode) -> _Map:
+    loader.flatten_mapping(node)  # merge keys (<<)
+    out = _Map()
+    out.line, out.key_lines, out.duplicates = node.start_mark.line + 1, {}, []
+    for key_node, value_node in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        if not isinstance(key, Hashable):
+            raise yaml.constructor.ConstructorError(None, None, "a mapping key cannot be a list or mapping",
+                                                    key_node.start_mark)
+        line = key_node.start_mark.line + 1
+        if key in out:
+            out.duplicates.append((key, line, out.key_lines[key]))
+        out[key] = loader.construct_object(value_node, deep=True)
+        out.key_lines.setdefault(key, line)
+    return out
+
+
+def _construct_seq(loader: yaml.SafeLoader, node: yaml.SequenceNode) -> _Seq:
+    out = _Seq(loader.construct_object(child, deep=True) for child in node.value)
+    out.line = node.start_mark.line + 1
+    out.item_lines = [child.start_mark.line + 1 for child in node.value]
+    return out
+
+
+_LineLoader.add_constructor("tag:yaml.org,2002:map", _construct_map)
+_LineLoader.add_constructor("tag:yaml.org,2002:seq", _construct_seq)
+
+
+def _parse_yaml(text: str, file: str) -> Any:
+    try:
+        return yaml.load(text, Loader=_LineLoader)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line = mark.line + 1 if mark else None
+        col = f" (column {mark.column + 1})" if mark else ""
+        raise ScenarioError(file, line, "(yaml)", f"{exc.problem or exc.context}{col}",
+                            "valid YAML") from None
+    except yaml.YAMLError as exc:
+        raise ScenarioError(file, None, "(yaml)", str(exc), "valid YAML") from None
+
+
+# ----------------------------------------------------------------------------------------------
+# A located value and the readers that validate it
+
+
+@dataclass
+class _Ctx:
+    file: str
+    locations: dict
+
+
+@dataclass(frozen=True)
+class _At:
+    """A value in the YAML tree, with its file, dotted field name and line."""
+
+    ctx: _Ctx
+    field: str
+    line: int
+    value: Any
+
+    def fail(self, what: str, allowed: str) -> NoReturn:
+        raise ScenarioError(self.ctx.file, self.line, self.field or "(top level)", what, allowed)
+
+    def key(self, key: str) -> "_At":
+        name = f"{self.field}.{key}" if self.field else key
+        line = self.value.key_lines.get(key, self.line)
+        self.ctx.locations[name] = (self.ctx.file, line)
+        return _At(self.ctx, name, line, self.value[key])
+
+    def items(self) -> list["_At"]:
+        out = []
+        for i, v in enumerate(self.value):
+            line = self.value.item_lines[i] if isinstance(self.value, _Seq) else self.line
+            name = f"{self.field}[{i + 1}]"
+            self.ctx.locations[name] = (self.ctx.file, line)
+            out.append(_At(self.ctx, name, line, v))
+        return out
+
+
+_REQUIRED = object()
+
+
+def _kind(v: Any) -> str:
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return f"boolean {str(v).lower()}"
+    if isinstance(v, (int, float)):
+        return f"number {v!r}"
+    if isinstance(v, str):
+        return f"string {_clip(v)!r}"
+    if isinstance(v, dict):
+        return "a mapping"
+    if isinstance(v, list):
+        return "a list"
+    return type(v).__name__
+
+
+def _clip(s: str, n: int = 40) -> str:
+    return s if len(s) <= n else s[: n - 3] + "..."
+
+
+def _suggest(word: str, options: Sequence[str]) -> str:
+    close = difflib.get_close_matches(str(word), list(options), n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def _fmt(x: float) -> str:
+    return f"{x:g}"
+
+
+class _Spec:
+    """Validates one value. `desc` is what the error's `allowed:` part says."""
+
+    desc: str = ""
+    plural: str = ""
+
+    def read(self, at: _At) -> Any:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class _Num(_Spec):
+    def __init__(self, lo: Optional[float] = None, hi: Optional[float] = None, *, lo_open: bool = False,
+                 hi_open: bool = False, unit: str = ""):
+        self.lo, self.hi, self.lo_open, self.hi_open, self.unit = lo, hi, lo_open, hi_open, unit
+        rng = self._range()
+        u = f" ({unit})" if unit else ""
+        self.desc = f"a number{rng}{u}"
+        self.plural = f"numbers{rng}{u}"
+
+    def _range(self) -> str:
+        lo, hi = self.lo, self.hi
+        if lo is not None and hi is not None:
+            return f" in {'(' if self.lo_open else '['}{_fmt(lo)}, {_fmt(hi)}{')' if self.hi_open else ']'}"
+        if lo is not None:
+            return f" {'>' if self.lo_open else '>='} {_fmt(lo)}"
+        if hi is not None:
+            return f" {'<' if self.hi_open else '<='} {_fmt(hi)}"
+        return ""
+
+    def read(self, at: _At) -> float:
+        v = at.value
+        if isinstance(v, bool) or not isinstance(v, (int, float, str)):
+            at.fail(f"expected a number, got {_kind(v)}", self.desc)
+        if isinstance(v, str):
+            try:
+                v = _constant_expression(v)
+            except (ValueError, ArithmeticError) as exc:
+                at.fail(f"expected a number, got {_kind(at.value)} ({exc})", self.desc)
+        x = float(v)
+        if not math.isfinite(x):
+            at.fail(f"{x} is not finite", self.desc)
+        self.check(at, x)
+        return x
+
+    def check(self, at: _At, x: float) -> None:
+        lo, hi = self.lo, self.hi
+        if lo is not None and (x < lo or (self.lo_open and x == lo)):
+            at.fail(f"{_fmt(x)} is out of range", self.desc)
+        if hi is not None and (x > hi or (self.hi_open and x == hi)):
+            at.fail(f"{_fmt(x)} is out of range", self.desc)
+
+
+class _Int(_Num):
+    def __init__(self, lo: Optional[int] = None, hi: Optional[int] = None):
+        super().__init__(lo, hi)
+        self.desc = self.desc.replace("a number", "an integer")
+        self.plural = self.plural.replace("numbers", "integers")
+
+    def read(self, at: _At) -> int:
+        v = at.value
+        if isinstance(v, bool) or not isinstance(v, int):
+            at.fail(f"expected an integer, got {_kind(v)}", self.desc)
+        self.check(at, v)
+        return int(v)
+
+
+class _Bool(_Spec):
+    desc, plural = "true or false", "booleans"
+
+    def read(self, at: _At) -> bool:
+        if not isinstance(at.value, bool):
+            at.fail(f"expected true or false, got {_kind(at.value)}", self.desc)
+        return at.value
+
+
+class _Str(_Spec):
+    def __init__(self, pattern: Optional[str] = None, desc: str = "a string"):
+        self.pattern, self.desc, self.plural = pattern, desc, "strings"
+
+    def read(self, at: _At) -> str:
+        v = at.value
+        if not isinstance(v, str):
+            at.fail(f"expected a string, got {_kind(v)}", self.desc)
+        if self.pattern and not re.fullmatch(self.pattern, v):
+            at.fail(f"{v!r} is not allowed", self.desc)
+        return v
+
+
+class _Choice(_Spec):
+    def __init__(self, options: Sequence[str], noun: str = "value"):
+        self.options, self.noun = tuple(options), noun
+        self.desc = ", ".join(self.options)
+        self.plural = f"each one of {self.desc}"
+
+    def read(self, at: _At) -> str:
+        v = at.value
+        if not isinstance(v, str):
+            at.fail(f"expected a string, got {_kind(v)}", self.desc)
+        if v not in self.options:
+            at.fail(f"unknown {self.noun} {v!r}{_suggest(v, self.options)}", self.desc)
+        return v
+
+
+class _Vec(_Spec):
+    """A list; `length` exact if given, else at least `min_len`. `per` names what an entry is."""
+
+    def __init__(self, item: _Spec, length: Optional[int] = None, *, min_len: int = 0,
+                 per: str = "", desc: Optional[str] = None):
+        self.item, self.length, self.min_len, self.per = item, length, min_len, per
+        count = f"{length} " if length is not None else (f"{min_len} or more " if min_len else "")
+        per_s = f", one per {per}" if per else ""
+        self.desc = desc or f"a list of {count}{item.plural}{per_s}"
+        self.plural = f"lists of {count}{item.plural}"
+
+    def read(self, at: _At) -> tuple:
+        if not isinstance(at.value, list):
+            at.fail(f"expected a list, got {_kind(at.value)}", self.desc)
+        k = len(at.value)
+        per = f" (one per {self.per})" if self.per else ""
+        if self.length is not None and k != self.length:
+            at.fail(f"has {k} entries, expected {self.length}{per}", self.desc)
+        if k < self.min_len:
+            at.fail(f"has {k} entries, expected at least {self.min_len}", self.desc)
+        return tuple(self.item.read(a) for a in at.items())
+
+
+class _Fn(_Spec):
+    """A reader function with a description (for mappings inside lists)."""
+
+    def __init__(self, fn: Callable[[_At], Any], desc: str, plural: str = ""):
+        self.fn, self.desc, self.plural = fn, desc, plural or desc
+
+    def read(self, at: _At) -> Any:
+        return self.fn(at)
+
+
+class _Fields:
+    """The keys of one mapping: unknown keys are errors, each key is read by a spec."""
+
+    def __init__(self, at: _At, keys: Sequence[str], desc: str = "", reserved: dict[str, str] | None = None):
+        self.at, self.keys = at, tuple(keys)
+        allowed = desc or f"a mapping with keys {', '.join(self.keys)}"
+        v = at.value
+        if not isinstance(v, dict):
+            at.fail(f"expected a mapping, got {_kind(v)}", allowed)
+        for key, line, first in getattr(v, "duplicates", ()):
+            _At(at.ctx, f"{at.field}.{key}" if at.field else str(key), line, None).fail(
+                f"duplicate key (first at line {first})", "each key once")
+        for key in v:
+            if not isinstance(key, str):
+                _At(at.ctx, f"{at.field}.{key}" if at.field else str(key), v.key_lines.get(key, at.line),
+                    None).fail(f"key {key!r} is not a string", ", ".join(self.keys))
+            if key not in self.keys:
+                sub = at.key(key)
+                if reserved and key in reserved:
+                    sub.fail(reserved[key], ", ".join(self.keys))
+                sub.fail(f"unknown key{_suggest(key, self.keys)}", ", ".join(self.keys))
+
+    def has(self, key: str) -> bool:
+        return key in self.at.value
+
+    def sub(self, key: str) -> _At:
+        return self.at.key(key)
+
+    def missing(self, key: str, allowed: str, why: str = "") -> NoReturn:
+        name = f"{self.at.field}.{key}" if self.at.field else key
+        _At(self.at.ctx, name, self.at.line, None).fail(f"missing required field{why}", allowed)
+
+    def get(self, key: str, spec: _Spec, default: Any = _REQUIRED) -> Any:
+        if key not in self.at.value:
+            if default is _REQUIRED:
+                self.missing(key, spec.desc)
+            return default
+        return spec.read(self.sub(key))
+
+
+def _mapping_at(parent: _Fields, key: str) -> Optional[_At]:
+    """The child mapping `key`, or None if absent (a null value counts as absent: `cosim:`)."""
+    if not parent.has(key) or parent.at.value[key] is None:
+        return None
+    return parent.sub(key)
+
+
+def _empty_map(at: _At, key: str) -> _At:
+    """An empty mapping standing for an absent section, so defaults flow through one code path."""
+    m = _Map()
+    m.line, m.key_lines, m.duplicates = at.line, {}, []
+    return _At(at.ctx, f"{at.field}.{key}" if at.field else key, at.line, m)
+
+
+def _section(parent: _Fields, key: str) -> _At:
+    return _mapping_at(parent, key) or _empty_map(parent.at, key)
+
+
+# ----------------------------------------------------------------------------------------------
+# Expressions: numbers such as "-pi/2", and joint references in t
+
+
+_FUNCS: dict[str, Callable] = {
+    "sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "log": np.log, "sqrt": np.sqrt,
+    "abs": np.abs, "sinh": np.sinh, "cosh": np.cosh, "tanh": np.tanh, "arcsin": np.arcsin,
+    "arccos": np.arccos, "arctan": np.arctan, "asin": np.arcsin, "acos": np.arccos, "atan": np.arctan,
+}
+_CONSTS = {"pi": math.pi, "e": math.e}
+_BINOPS = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow)
+EXPRESSION_HELP = "+ - * / ** ( ), pi, e, " + ", ".join(sorted(_FUNCS))
+
+
+def _check_ast(expr: str, names: frozenset[str]) -> ast.Expression:
+    """Parse and whitelist: arithmetic, the functions above, the given names. No attributes or calls
+    of anything else, so evaluating it cannot reach Python."""
+    try:
+        tree = ast.parse(expr.strip(), mode="eval")
+    except SyntaxError:
+        raise ValueError("not a valid expression") from None
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Expression, ast.Load)) or isinstance(node, _BINOPS):
+            continue
+        if isinstance(node, ast.BinOp):
+            if isinstance(node.op, ast.BitXor):
+                raise ValueError("use ** for powers, not ^")
+            if not isinstance(node.op, _BINOPS):
+                raise ValueError(f"operator {type(node.op).__name__} is not allowed")
+        elif isinstance(node, ast.UnaryOp):
+            if not isinstance(node.op, (ast.USub, ast.UAdd)):
+                raise ValueError(f"operator {type(node.op).__name__} is not allowed")
+        elif isinstance(node, (ast.USub, ast.UAdd)):
+            pass
+        elif isinstance(node, ast.Constant):
+            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+                raise ValueError(f"{node.value!r} is not a number")
+        elif isinstance(node, ast.Name):
+            if node.id not in names and node.id not in _CONSTS and node.id not in _FUNCS:
+                raise ValueError(f"unknown name {node.id!r}{_suggest(node.id, sorted(names | set(_CONSTS) | set(_FUNCS)))}")
+        elif isinstance(node, ast.Call):
+            if not isinstance(node.func, ast.Name) or node.func.id not in _FUNCS or node.keywords \
+                    or len(node.args) != 1:
+                raise ValueError("only one-argument calls of the listed functions are allowed")
+        else:
+            raise ValueError(f"{type(node).__name__} is not allowed")
+    return tree
+
+
+def _constant_expression(expr: str) -> float:
+    tree = _check_ast(expr, frozenset())
+    with np.errstate(all="ignore"):
+        return float(eval(compile(tree, "<scenario>", "eval"), {"__builtins__": {}}, {**_FUNCS, **_CONSTS}))
+
+
+def compile_expression(expr: str) -> Callable[[np.ndarray], np.ndarray]:
+    """A validated expression in t as a vectorised function: f(t) has t's shape."""
+    code = compile(_check_ast(expr, frozenset({"t"})), "<scenario>", "eval")
+
+    def f(t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, float)
+        with np.errstate(all="ignore"):
+            v = eval(code, {"__builtins__": {}}, {**_FUNCS, **_CONSTS, "t": t})
+        return np.broadcast_to(np.asarray(v, float), t.shape).copy()
+
+    return f
+
+
+# ----------------------------------------------------------------------------------------------
+# Gains
+
+
+def _arm_description_names(n: int) -> frozenset[str]:
+    """Controller parameters the plant also has describe the arm (dh_*, mass, ..., tau_max)."""
+    return frozenset(v.name for v in plant_variables(n).variables)
+
+
+def gain_names(n: int) -> tuple[str, ...]:
+    """Allowed keys of controller.gains: scalar Real parameters of the controller FMU that are not
+    part of the arm description (per-joint ones, mpc_kp/kd, are computed, not tuned)."""
+    arm = _arm_description_names(n)
+    return tuple(v.name for v in controller_variables(n).variables
+                 if v.causality == "parameter" and v.type == "Real" and v.shape == () and v.name not in arm)
+
+
+def _gain_defaults(n: int) -> dict[str, float]:
+    cv = controller_variables(n)
+    return {k: float(cv.variable(k).start) for k in gain_names(n)}
+
+
+# Gains that divide or take roots must be > 0; the rest >= 0. Rates of adaptation may be 0 (off).
+_GAIN_STRICT = frozenset({"lambda", "psi", "beta", "eps_phi", "smc_k", "smc_phi", "stsmc_omega0", "beta0",
+                          "k0", "mu", "L_min", "L_max", "r_max", "filter_tau", "fuzzy_scale_sigma",
+                          "fuzzy_scale_dsigma", "fuzzy_alpha", "fuzzy_rho"})
+
+
+def _gain_spec(name: str) -> _Num:
+    return _Num(0.0, lo_open=name in _GAIN_STRICT)
+
+
+def _merge_gains(common: dict[str, float], by_law: dict[str, dict[str, float]], law: str) -> dict[str, float]:
+    return {**common, **by_law.get(law, {})}
+
+
+# ----------------------------------------------------------------------------------------------
+# Sections
+
+
+_TOP_KEYS = ("name", "description", "robot", "uncertainty", "disturbances", "trajectory", "controller",
+             "cosim", "cycle", "logging")
+_ROBOT_KEYS = ("name", "dh", "links", "gravity", "tool_point", "joint_model", "stiffness", "spring_damping",
+               "motor_inertia", "motor_viscous", "motor_coulomb", "link_viscous", "link_coulomb", "tau_max",
+               "coulomb_velocity", "joint_limits")
+_LINK_KEYS = ("mass", "com", "inertia")
+_VEC3 = _Vec(_Num(), 3, desc="a list of 3 numbers [x, y, z]")
+
+
+def _read_robot(at: _At, base_dir: Path, sources: list[SourceFile]) -> ArmModel:
+    default_name = "arm"
+    if isinstance(at.value, str):
+        rel = at.value
+        p = (base_dir / rel) if not Path(rel).is_absolute() else Path(rel)
+        try:
+            text = p.read_text()
+        except OSError as exc:
+            at.fail(f"cannot read robot file {str(p)!r} ({exc.strerror or exc})",
+                    "a mapping, or a path to a YAML robot file relative to the scenario")
+        sources.append(SourceFile(p, text))
+        value = _parse_yaml(text, str(p))
+        if value is None:
+            _At(_Ctx(str(p), at.ctx.locations), "robot", 1, None).fail(
+                "the robot file is empty", f"a mapping with keys {', '.join(_ROBOT_KEYS)}")
+        line = value.line if isinstance(value, _Map) else 1
+        at = _At(_Ctx(str(p), at.ctx.locations), "robot", line, value)
+        at.ctx.locations["robot"] = (str(p), line)
+        default_name = p.stem
+    f = _Fields(at, _ROBOT_KEYS)
+
+    dh = f.get("dh", _Vec(_Vec(_Num(), 4, desc="a row [a, alpha, d, offset] (m, rad, m, rad)"), min_len=1,
+                          desc="a list of rows [a, alpha, d, offset] (m, rad, m, rad), one per joint"))
+    n = len(dh)
+
+    def joint(spec: _Num) -> _Vec:
+        return _Vec(spec, n, per="joint")
+
+    link_desc = "a mapping with keys mass (kg), com [x, y, z] (m), inertia [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] (kg m^2)"
+    links = f.get("links", _Vec(_Fn(_read_link, link_desc), n, per="joint",
+                                desc=f"a list of {n} links ({link_desc}), one per joint"))
+    name = f.get("name", _Str(), default_name)
+    joint_model = f.get("joint_model", _Choice(JOINT_MODELS, "joint model"), "elastic")
+    rigid = joint_model == "rigid"
+    elastic_why = " (joint_model is elastic)"
+    if not rigid:
+        for k, spec in (("stiffness", joint(_Num(0, lo_open=True, unit="N m/rad"))),
+                        ("motor_inertia", joint(_Num(0, lo_open=True, unit="kg m^2")))):
+            if not f.has(k):
+                f.missing(k, spec.desc, elastic_why)
+    # Rigid joints: the plant ignores stiffness; a very stiff default keeps K^-1 finite and ~0.
+    stiffness = f.get("stiffness", joint(_Num(0, lo_open=True, unit="N m/rad")), (1e6,) * n)
+    zero = (0.0,) * n
+    nonneg = {"spring_damping": "N m s/rad", "motor_inertia": "kg m^2", "motor_viscous": "N m s/rad",
+              "motor_coulomb": "N m", "link_viscous": "N m s/rad", "link_coulomb": "N m"}
+    vals = {k: f.get(k, joint(_Num(0, lo_open=(k == "motor_inertia" and not rigid), unit=u)), zero)
+            for k, u in nonneg.items()}
+    tau_max = f.get("tau_max", joint(_Num(0, lo_open=True, unit="N m")))
+    limits_spec = _Vec(_Vec(_Num(unit="rad"), 2, desc="a row [lower, upper] (rad)"), n, per="joint",
+                       desc=f"a list of {n} rows [lower, upper] (rad), one per joint")
+    limits = f.get("joint_limits", limits_spec, ((-math.pi, math.pi),) * n)
+    if f.has("joint_limits"):
+        for a, (lo, hi) in zip(f.sub("joint_limits").items(), limits):
+            if not lo < hi:
+                a.fail(f"lower {_fmt(lo)} is not below upper {_fmt(hi)}", "a row [lower, upper] with lower < upper")
+    gravity = f.get("gravity", _VEC3, (0.0, 0.0, -9.81))
+    tool_point = f.get("tool_point", _VEC3, (0.0, 0.0, 0.0))
+    v_c = f.get("coulomb_velocity", _Num(0, lo_open=True, unit="rad/s"), 0.01)
+
+    return ArmModel(
+        dh=np.array(dh, float), mass=np.array([lk[0] for lk in links]),
+        com=np.array([lk[1] for lk in links]), inertia=np.array([lk[2] for lk in links]),
+        gravity=np.array(gravity), tool_point=np.array(tool_point), stiffness=np.array(stiffness),
+        spring_damping=np.array(vals["spring_damping"]), motor_inertia=np.array(vals["motor_inertia"]),
+        motor_viscous=np.array(vals["motor_viscous"]), motor_coulomb=np.array(vals["motor_coulomb"]),
+        link_viscous=np.array(vals["link_viscous"]), link_coulomb=np.array(vals["link_coulomb"]),
+        tau_max=np.array(tau_max), joint_limits=np.array(limits, float), coulomb_velocity=v_c,
+        rigid=rigid, name=name)
+
+
+def _read_link(at: _At) -> tuple[float, tuple, tuple]:
+    f = _Fields(at, _LINK_KEYS)
+    mass = f.get("mass", _Num(0, lo_open=True, unit="kg"))
+    com = f.get("com", _VEC3)
+    inertia = f.get("inertia", _Vec(_Num(unit="kg m^2"), 6, desc="a list of 6 numbers [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] (kg m^2)"))
+    ixx, iyy, izz, ixy, ixz, iyz = inertia
+    # Products as tensor entries (URDF's convention). A body's principal moments are >= 0 and obey
+    # the triangle inequality; anything else makes the mass matrix indefinite sooner or later.
+    ev = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+    tol = 1e-9 + 1e-6 * float(np.sum(np.abs(ev)))
+    if ev[0] < -tol or ev[2] > ev[0] + ev[1] + tol:
+        f.sub("inertia").fail(
+            f"not a physical inertia (principal moments {', '.join(f'{x:.3g}' for x in ev)})",
+            "a tensor about the com with principal moments >= 0, each at most the sum of the other two")
+    return mass, com, inertia
+
+
+def _read_uncertainty(at: _At) -> Uncertainty:
+    f = _Fields(at, ("inertial", "seed"))
+    return Uncertainty(inertial=f.get("inertial", _Num(0, 1, hi_open=True), 0.15),
+                       seed=f.get("seed", _Int(0), 1))
+
+
+def _read_disturbances(at: _At, n: int, tool_point: tuple, period: float) -> Disturbances:
+    f = _Fields(at, ("torque_error", "torque_noise", "noise_seed", "encoder_counts", "contact"))
+    te_at = _section(f, "torque_error")
+    g = _Fields(te_at, ("amplitude", "shape", "period", "width"))
+    te = TorqueError(amplitude=g.get("amplitude", _Num(0, 1), 0.2),
+                     shape=g.get("shape", _Choice(tuple(TORQUE_ERROR_SHAPES), "torque error shape"), "sine"),
+                     period=g.get("period", _Num(0, lo_open=True, unit="s"), 2.0),
+                     width=g.get("width", _Num(0, lo_open=True, unit="s"), 0.5))
+    if te.shape == "sin2_pulse" and te.width > te.period:
+        (g.sub("width") if g.has("width") else g.sub("period")).fail(
+            f"pulse width {_fmt(te.width)} s exceeds the period {_fmt(te.period)} s", "width <= period")
+    contact = None
+    c_at = _mapping_at(f, "contact")
+    if c_at is not None:
+        contact = _read_contact(c_at, n, tool_point, period)
+    return Disturbances(torque_error=te, torque_noise=f.get("torque_noise", _Num(0, unit="N m"), 0.0),
+                        noise_seed=f.get("noise_seed", _Int(0), 1),
+                        encoder_counts=f.get("encoder_counts", _Int(0), 0), contact=contact)
+
+
+def _read_contact(at: _At, n: int, tool_point: tuple, period: float) -> Contact:
+    f = _Fields(at, ("magnitude", "variation", "direction", "link", "point", "ramp_on", "ramp_off", "seed"))
+    magnitude = f.get("magnitude", _Num(0, lo_open=True, unit="N"), 20.0)
+    variation = f.get("variation", _Num(0, unit="N"), 2.0)
+    if variation >= magnitude:
+        (f.sub("variation") if f.has("variation") else f.sub("magnitude")).fail(
+            f"variation {_fmt(variation)} N is not below the magnitude {_fmt(magnitude)} N",
+            "0 <= variation < magnitude")
+    direction = np.array(f.get("direction", _VEC3), float)
+    norm = float(np.linalg.norm(direction))
+    if norm < 1e-12:
+        f.sub("direction").fail("is the zero vector", "a non-zero [x, y, z] (normalised on loading)")
+    link = f.get("link", _Int(1, n), n)
+    point_spec = _Vec(_Num(unit="m"), 3, desc=f"a list of 3 numbers [x, y, z] (m) in the frame of link {link}")
+    if link == n:
+        point = f.get("point", point_spec, tuple(float(x) for x in tool_point))
+    else:
+        # tool_point is in the last link's frame: it means nothing on another link.
+        point = f.get("point", point_spec) if f.has("point") else f.missing(
+            "point", point_spec.desc, f" (link {link} is not the last link)")
+    ramp = _Vec(_Num(0, unit="s"), 2, desc="a list [start, end] (s) with start < end, within the cycle")
+    ramp_on, ramp_off = f.get("ramp_on", ramp), f.get("ramp_off", ramp)
+    for key, (t0, t1) in (("ramp_on", ramp_on), ("ramp_off", ramp_off)):
+        if not t0 < t1:
+            f.sub(key).fail(f"start {_fmt(t0)} s is not before end {_fmt(t1)} s", ramp.desc)
+    if ramp_on[1] > ramp_off[0]:
+        f.sub("ramp_off").fail(f"starts at {_fmt(ramp_off[0])} s, before ramp_on ends ({_fmt(ramp_on[1])} s)",
+                               "ramp_off after ramp_on")
+    if ramp_off[1] > period + 1e-12:
+        f.sub("ramp_off").fail(f"ends at {_fmt(ramp_off[1])} s, after the cycle ({_fmt(period)} s)",
+                               f"times within [0, {_fmt(period)}] s")
+    return Contact(magnitude=magnitude, variation=variation, direction=tuple(float(x) for x in direction / norm),
+                   link=link, point=tuple(point), ramp_on=tuple(ramp_on), ramp_off=tuple(ramp_off),
+                   seed=f.get("seed", _Int(0), 1))
+
+
+def _whole_steps(at: _At, value: float, step: float) -> None:
+    """Cycle times must be whole numbers of steps, or the cycle's last sample is not its end."""
+    k = value / step
+    if abs(k - round(k)) > 1e-6:
+        at.fail(f"{_fmt(value)} s is not a whole number of cosim.step ({_fmt(step)} s)",
+                f"a multiple of {_fmt(step)} s")
+
+
+_JOINT_KEYS = ("kind", "q", "dq", "ddq", "duration", "initial_q")
+_CURVE_COMMON = ("kind", "shape", "plane", "start", "direction", "tool_pitch", "elbow", "duration", "dwell",
+                 "timing")
+_SHAPE_KEYS = {
+    "circle": ("center", "radius"),
+    "ellipse": ("center", "semi_axes"),
+    "rounded_rectangle": ("center", "size", "corner_radius"),
+    "figure_eight": ("center", "semi_axes"),
+    "spline": ("waypoints",),
+}
+
+
+def _read_trajectory(at: _At, n: int, step: float) -> Trajectory:
+    if not isinstance(at.value, dict):
+        at.fail(f"expected a mapping, got {_kind(at.value)}", "a mapping with kind: joint or kind: closed_curve")
+    if "kind" not in at.value:
+        _At(at.ctx, f"{at.field}.kind", at.line, None).fail("missing required field", ", ".join(TRAJECTORY_KINDS))
+    kind = _Choice(TRAJECTORY_KINDS, "trajectory kind").read(at.key("kind"))
+    if kind == "joint":
+        return _read_joint_trajectory(at, n, step)
+    return _read_closed_curve(at, step)
+
+
+def _read_joint_trajectory(at: _At, n: int, step: float) -> JointTrajectory:
+    f = _Fields(at, _JOINT_KEYS)
+    duration = f.get("duration", _Num(0, lo_open=True, unit="s"))
+    _whole_steps(f.sub("duration"), duration, step)
+    expr_desc = f"a list of {n} expressions in t (s), one per joint, using {EXPRESSION_HELP}"
+    exprs: dict[str, tuple[str, ...]] = {}
+    t = np.linspace(0.0, duration, 401)
+    values: dict[str, list[np.ndarray]] = {}
+    for key in ("q", "dq", "ddq"):
+        items_at = f.sub(key) if f.has(key) else f.missing(key, expr_desc)
+        strs = _Vec(_Fn(lambda a: a.value, "an expression"), n, per="joint", desc=expr_desc).read(items_at)
+        exprs[key], values[key] = (), []
+        for a, e in zip(items_at.items(), strs):
+            if isinstance(e, bool) or not isinstance(e, (str, int, float)):
+                a.fail(f"expected an expression, got {_kind(e)}", expr_desc)
+            e = str(e)
+            try:
+                fn = compile_expression(e)
+                v = fn(t)
+            except (ValueError, ArithmeticError, TypeError) as exc:
+                a.fail(f"{exc} in {_clip(e)!r}", expr_desc)
+            bad = ~np.isfinite(v)
+            if bad.any():
+                a.fail(f"not finite at t = {_fmt(float(t[bad][0]))} s", "an expression finite over the cycle")
+            exprs[key] += (e,)
+            values[key].append(fn)
+    # dq and ddq are the controller's feed-forward: a typo there is silent, so check them against q.
+    h = 1e-5
+    for key, base in (("dq", "q"), ("ddq", "dq")):
+        for j in range(n):
+            fd = (values[base][j](t + h) - values[base][j](t - h)) / (2 * h)
+            d = values[key][j](t)
+            err = np.abs(fd - d)
+            tol = 1e-4 * (1.0 + float(np.max(np.abs(d))))
+            if float(np.max(err)) > tol:
+                k = int(np.argmax(err))
+                f.sub(key).items()[j].fail(
+                    f"is not the time derivative of {base}[{j + 1}] (off by {err[k]:.3g} at t = {_fmt(float(t[k]))} s)",
+                    f"d/dt of trajectory.{base}[{j + 1}]")
+    q0 = tuple(float(fn(np.zeros(1))[0]) for fn in values["q"])
+    initial_q = f.get("initial_q", _Vec(_Num(unit="rad"), n, per="joint"), q0)
+    return JointTrajectory(q=exprs["q"], dq=exprs["dq"], ddq=exprs["ddq"], duration=duration,
+                           initial_q=tuple(initial_q))
+
+
+def _read_closed_curve(at: _At, step: float) -> ClosedCurve:
+    all_shape_keys = tuple(dict.fromkeys(k for ks in _SHAPE_KEYS.values() for k in ks))
+    # Validate the shape first: which keys are allowed depends on it.
+    v = at.value
+    if "shape" not in v:
+        _At(at.ctx, f"{at.field}.shape", at.line, None).fail("missing required field", ", ".join(CURVE_SHAPES))
+    shape = _Choice(CURVE_SHAPES, "curve shape").read(at.key("shape"))
+    own = _SHAPE_KEYS[shape]
+    reserved = {k: f"not used by shape '{shape}' (it takes {', '.join(own)})" for k in all_shape_keys if k not in own}
+    f = _Fields(at, _CURVE_COMMON + own, reserved=reserved)
+    pos = lambda unit="m": _Num(0, lo_open=True, unit=unit)  # noqa: E731
+    duration = f.get("duration", pos("s"))
+    _whole_steps(f.sub("duration"), duration, step)
+    dwell = f.get("dwell", _Num(0, unit="s"), 0.0)
+    if f.has("dwell"):
+        _whole_steps(f.sub("dwell"), dwell, step)
+    kw: dict[str, Any] = {}
+    if "center" in own:
+        kw["center"] = f.get("center", _VEC3)
+    if shape == "circle":
+        kw["radius"] = f.get("radius", pos())
+    if shape in ("ellipse", "figure_eight"):
+        kw["semi_axes"] = f.get("semi_axes", _Vec(pos(), 2, desc="a list of 2 numbers > 0 [x, y] (m)"))
+    if shape == "rounded_rectangle":
+        kw["size"] = f.get("size", _Vec(pos(), 2, desc="a list of 2 numbers > 0 [x, y] (m), full extents"))
+        kw["corner_radius"] = cr = f.get("corner_radius", _Num(0, unit="m"))
+        if cr > min(kw["size"]) / 2:
+            f.sub("corner_radius").fail(f"{_fmt(cr)} m exceeds half the smaller side ({_fmt(min(kw['size']) / 2)} m)",
+                                        f"a number in [0, {_fmt(min(kw['size']) / 2)}] (m)")
+    if shape == "spline":
+        wp_at = f.sub("waypoints") if f.has("waypoints") else None
+        kw["waypoints"] = wps = f.get("waypoints", _Vec(_VEC3, min_len=3, desc="a list of 3 or more points [x, y, z] (m)"))
+        for i in range(len(wps)):
+            a, b = np.array(wps[i]), np.array(wps[(i + 1) % len(wps)])
+            if np.linalg.norm(a - b) < 1e-9:
+                wp_at.items()[(i + 1) % len(wps)].fail("repeats the previous waypoint (the curve closes by itself)",
+                                                        "distinct consecutive points")
+            if abs(a[2] - wps[0][2]) > 1e-9:
+                wp_at.items()[i].fail(f"z = {_fmt(a[2])} m differs from the first waypoint's", "points in one xy plane")
+    plane = f.get("plane", _Choice(("xy",), "plane"), "xy")
+    start = f.get("start", _VEC3, None)
+    if start is not None:
+        off = _off_curve(shape, kw, np.array(start))
+        if off > 1e-6:
+            f.sub("start").fail(f"is {off * 1e3:.3g} mm off the {shape.replace('_', ' ')}", "a point on the curve")
+    return ClosedCurve(
+        shape=shape, duration=duration, dwell=dwell, start=start, plane=plane,
+        direction=f.get("direction", _Choice(("ccw", "cw"), "direction"), "ccw"),
+        tool_pitch=f.get("tool_pitch", _Num(unit="rad"), -math.pi / 2),
+        elbow=f.get("elbow", _Choice(("up", "down"), "elbow"), "up"),
+        timing=f.get("timing", _Choice(("quintic",), "timing"), "quintic"), **kw)
+
+
+def _off_curve(shape: str, kw: dict, p: np.ndarray) -> float:
+    """Distance of p from the curve (0 where it cannot be told cheaply: figure_eight)."""
+    if shape == "spline":
+        return float(min(np.linalg.norm(p - np.array(w)) for w in kw["waypoints"]))
+    c = np.array(kw["center"])
+    dz = abs(p[2] - c[2])
+    x, y = p[0] - c[0], p[1] - c[1]
+    if shape == "circle":
+        return float(math.hypot(abs(math.hypot(x, y) - kw["radius"]), dz))
+    if shape == "ellipse":
+        a, b = kw["semi_axes"]
+        # Distance to an ellipse has no closed form; the scaled radial residual is exact on the curve.
+        r = math.hypot(x / a, y / b)
+        return float(math.hypot(abs(r - 1.0) * min(a, b), dz))
+    if shape == "rounded_rectangle":
+        (sx, sy), rc = kw["size"], kw["corner_radius"]
+        qx, qy = abs(x) - (sx / 2 - rc), abs(y) - (sy / 2 - rc)
+        outside = math.hypot(max(qx, 0.0), max(qy, 0.0))
+        sd = outside + min(max(qx, qy), 0.0) - rc   # signed distance of a rounded box
+        return float(math.hypot(sd, dz))
+    return dz
+
+
+def _read_gain_map(at: _At, n: int) -> dict[str, float]:
+    names = gain_names(n)
+    arm = _arm_description_names(n)
+    reserved = {k: "is part of the arm description (set it under robot)" for k in arm}
+    reserved["law"] = "is chosen by controller.law"
+    f = _Fields(at, names, desc=f"a mapping of controller parameters to numbers: {', '.join(names)}",
+                reserved=reserved)
+    out = {}
+    for k in at.value:
+        out[k] = _gain_spec(k).read(f.sub(k))
+    return out
+
+
+def _check_gain_set(f_at: dict[str, _At], gains: dict[str, float], n: int, label: str) -> None:
+    g = {**_gain_defaults(n), **gains}
+
+    def at_of(*keys: str) -> _At:
+        for k in keys:
+            if k in f_at:
+                return f_at[k]
+        raise KeyError
+
+    if g["mu"] * g["beta0"] >= 1.0 and ("mu" in gains or "beta0" in gains):
+        at_of("mu", "beta0").fail(
+            f"mu * beta0 = {_fmt(g['mu'] * g['beta0'])} for {label}, the adaptive gain needs 0 < mu < 1/beta0",
+            f"mu < {_fmt(1 / g['beta0'])}")
+    if g["L_min"] >= g["L_max"] and ("L_min" in gains or "L_max" in gains):
+        at_of("L_max", "L_min").fail(f"L_min {_fmt(g['L_min'])} is not below L_max {_fmt(g['L_max'])} for {label}",
+                                     "L_min < L_max")
+
+
+def _read_controller(at: _At, n: int) -> Controller:
+    f = _Fields(at, ("law", "gains", "gains_by_law", "mpc"))
+    law = f.get("law", _Choice(tuple(LAWS), "law"), "fastsmc")
+    common, where = {}, {}
+    if (g_at := _mapping_at(f, "gains")) is not None:
+        common = _read_gain_map(g_at, n)
+        where.update({k: g_at.key(k) for k in common})
+    by_law: dict[str, dict[str, float]] = {}
+    by_where: dict[str, dict[str, _At]] = {}
+    if (b_at := _mapping_at(f, "gains_by_law")) is not None:
+        bf = _Fields(b_at, tuple(LAWS), desc=f"a mapping from law ({', '.join(LAWS)}) to gains")
+        for lw in b_at.value:
+            sub = bf.sub(lw)
+            by_law[lw] = _read_gain_map(sub, n) if sub.value is not None else {}
+            by_where[lw] = {k: sub.key(k) for k in by_law[lw]}
+    for lw in LAWS:
+        _check_gain_set({**where, **by_where.get(lw, {})}, _merge_gains(common, by_law, lw), n, f"law {lw}")
+    m_at = _section(f, "mpc")
+    mf = _Fields(m_at, ("horizon", "q_weight", "qd_weight", "r_weight"))
+    mpc = Mpc(horizon=mf.get("horizon", _Int(1), 20), q_weight=mf.get("q_weight", _Num(0, lo_open=True), 1e4),
+              qd_weight=mf.get("qd_weight", _Num(0), 1e2), r_weight=mf.get("r_weight", _Num(0, lo_open=True), 1.0))
+    return Controller(law=law, gains=_merge_gains(common, by_law, law), common_gains=common,
+                      gains_by_law=by_law, mpc=mpc)
+
+
+def _read_cosim(at: _At) -> Cosim:
+    f = _Fields(at, ("step", "substeps", "coupling", "hold"))
+    step = f.get("step", _Num(0, 0.1, lo_open=True, unit="s"), 0.001)
+    hold = f.get("hold", _Num(0, unit="s"), 2.0)
+    if f.has("hold"):
+        _whole_steps(f.sub("hold"), hold, step)
+    elif abs(hold / step - round(hold / step)) > 1e-6:
+        f.sub("step").fail(f"the default hold of {_fmt(hold)} s is not a whole number of steps",
+                           "a step dividing cosim.hold")
+    return Cosim(step=step, substeps=f.get("substeps", _Int(1, 1000), 4),
+                 coupling=f.get("coupling", _Choice(COUPLINGS, "coupling"), "gauss-seidel"), hold=hold)
+
+
+def _read_cycle(at: _At, step: float, period: float) -> Cycle:
+    f = _Fields(at, ("iterations", "learning", "ilc", "tool_sensor_noise"))
+    i_at = _section(f, "ilc")
+    g = _Fields(i_at, ("gain", "lead", "q_cutoff"))
+    nyquist = 0.5 / step
+    ilc = Ilc(gain=g.get("gain", _Num(0, 2, lo_open=True), 0.9),
+              lead=g.get("lead", _Num(0, period, hi_open=True, unit="s"), 0.01),
+              q_cutoff=g.get("q_cutoff", _Num(0, nyquist, lo_open=True, hi_open=True, unit="Hz"), 3.0))
+    return Cycle(iterations=f.get("iterations", _Int(1, 100000), 10),
+                 learning=f.get("learning", _Choice(LEARNING, "learning method"), "none"), ilc=ilc,
+                 tool_sensor_noise=f.get("tool_sensor_noise", _Num(0, unit="m"), 0.0))
+
+
+def _read_logging(at: _At, step: float) -> Logging:
+    f = _Fields(at, ("dir", "rate_3d", "enabled"))
+    return Logging(dir=Path(f.get("dir", _Str(r".+", "a directory path"), "logs")),
+                   rate_3d=f.get("rate_3d", _Num(0, 1.0 / step, lo_open=True, unit="Hz"), 50.0),
+                   enabled=f.get("enabled", _Bool(), True))
+
+
+# ----------------------------------------------------------------------------------------------
+# Entry points
+
+
+def load_scenario(path: Union[str, Path]) -> Scenario:
+    """Read and validate a scenario; raises ScenarioError (one line, file:line) on any problem."""
+    path = Path(path)
+    file = str(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(file, None, "(file)", f"cannot read ({exc.strerror or exc})", "a readable YAML file") from None
+    root = _parse_yaml(text, file)
+    ctx = _Ctx(file, {})
+    if root is None:
+        _At(ctx, "", 1, None).fail("the file is empty", f"a mapping with keys {', '.join(_TOP_KEYS)}")
+    top = _At(ctx, "", root.line if isinstance(root, _Map) else 1, root)
+    f = _Fields(top, _TOP_KEYS)
+    sources = [SourceFile(path, text)]
+
+    name = f.get("name", _Str(r"[A-Za-z0-9][A-Za-z0-9._-]*", "letters, digits, '.', '_', '-' (it names the log folder)"),
+                 path.stem)
+    description = f.get("description", _Str(), "")
+    if not f.has("robot"):
+        f.missing("robot", "a mapping, or a path to a YAML robot file relative to the scenario")
+    robot = _read_robot(f.sub("robot"), path.parent, sources)
+    n = robot.ndof
+    cosim = _read_cosim(_section(f, "cosim"))
+    if not f.has("trajectory"):
+        f.missing("trajectory", "a mapping with kind: joint or kind: closed_curve")
+    trajectory = _read_trajectory(f.sub("trajectory"), n, cosim.step)
+    return Scenario(
+        name=name, path=path, text=text, robot=robot, trajectory=trajectory,
+        controller=_read_controller(_section(f, "controller"), n), description=description,
+        uncertainty=_read_uncertainty(_section(f, "uncertainty")),
+        disturbances=_read_disturbances(_section(f, "disturbances"), n, tuple(robot.tool_point), trajectory.period),
+        cosim=cosim, cycle=_read_cycle(_section(f, "cycle"), cosim.step, trajectory.period),
+        logging=_read_logging(_section(f, "logging"), cosim.step), sources=tuple(sources),
+        locations=dict(ctx.locations))
+
+
+def with_overrides(scenario: Scenario, iterations: Optional[int] = None, learning: Optional[str] = None,
+                   law: Optional[str] = None, out: Union[str, Path, None] = None) -> Scenario:
+    """The scenario with command-line overrides applied (validated like the file's values)."""
+
+    def bad(flag: str, field_: str, what: str, allowed: str) -> NoReturn:
+        raise ScenarioError(str(scenario.path), None, f"{field_} ({flag})", what, allowed)
+
+    s = scenario
+    if iterations is not None:
+        if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+            bad("--iterations", "cycle.iterations", f"{iterations!r} is out of range", "an integer >= 1")
+        s = replace(s, cycle=replace(s.cycle, iterations=iterations))
+    if learning is not None:
+        if learning not in LEARNING:
+            bad("--learning", "cycle.learning", f"unknown learning method {learning!r}{_suggest(learning, LEARNING)}",
+                ", ".join(LEARNING))
+        s = replace(s, cycle=replace(s.cycle, learning=learning))
+    if law is not None:
+        if law not in LAWS:
+            bad("--law", "controller.law", f"unknown law {law!r}{_suggest(law, tuple(LAWS))}", ", ".join(LAWS))
+        s = replace(s, controller=s.controller.for_law(law))
+    if out is not None:
+        if not str(out):
+            bad("--out", "logging.dir", "is empty", "a directory path")
+        s = replace(s, logging=replace(s.logging, dir=Path(out)))
+    return s

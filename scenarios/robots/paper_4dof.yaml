@@ -1,0 +1,46 @@
+# The paper's 4-DOF assembly arm (Table 3): base yaw + three pitch joints, Dynamixel MX-106 / MX-64.
+# Standard (distal) DH, as in fmu/arm/arm.h: T_i = Rz(q_i + offset) Tz(d) Tx(a) Rx(alpha).
+# Frame i sits at the far end of link i; link i's centre of mass is given in frame i.
+name: paper_4dof
+joint_model: elastic
+
+#     [a,    alpha, d,    offset]       (m, rad)  -- lengths 0.25 / 0.15 / 0.15 / 0.05 m (Table 3)
+dh:
+  - [0.0,  pi/2,  0.25, 0.0]    # 1: base yaw, the column; frame 1: x horizontal, y up, z = -y0
+  - [0.15, 0.0,   0.0,  0.0]    # 2: shoulder pitch
+  - [0.15, 0.0,   0.0,  0.0]    # 3: elbow pitch
+  - [0.05, 0.0,   0.0,  0.0]    # 4: wrist pitch (tool link)
+
+# Masses: Table 3 (link + servo); the 0.10 kg tool link and the centres of mass are DESIGN 3's.
+# com: link 1 is 0.15 m up the column = 0.10 m below the frame-1 origin (at z = 0.25); frame 1's
+# y axis points up (alpha1 = pi/2 maps y1 onto z0), so that is (0, -0.10, 0). Links 2-4: c m along
+# the link from its joint is x = c - a_i in the distal frame.
+# Inertias: ASSUMPTION, no source gives them. Each link is taken as a uniform box about its com
+# (link 1: 0.05 x 0.05 x 0.25 m, long axis y1; links 2-3: 0.04 x 0.04 cross-section; link 4: 0.03),
+# I = m (b^2 + c^2) / 12. Joint 1 sees link 1's Iyy; they are small beside the motor inertias.
+links:
+  - {mass: 0.45, com: [0.0, -0.10, 0.0],  inertia: [2.44e-3, 1.9e-4, 2.44e-3, 0, 0, 0]}
+  - {mass: 0.30, com: [-0.075, 0.0, 0.0], inertia: [8.0e-5, 6.0e-4, 6.0e-4, 0, 0, 0]}
+  - {mass: 0.50, com: [-0.060, 0.0, 0.0], inertia: [1.33e-4, 1.0e-3, 1.0e-3, 0, 0, 0]}
+  - {mass: 0.10, com: [-0.020, 0.0, 0.0], inertia: [1.5e-5, 2.8e-5, 2.8e-5, 0, 0, 0]}
+
+gravity: [0.0, 0.0, -9.81]
+tool_point: [0.0, 0.0, 0.0]     # the tip of link 4
+
+# Servo stall torques: MX-64 6.0 N m, MX-106 8.4 N m (joint 2 carries the arm).
+tau_max: [6.0, 8.4, 6.0, 6.0]
+# No datasheet gives joint stiffness: sized so stall torque winds a joint up ~20 mrad (DESIGN 3).
+stiffness: [300.0, 420.0, 300.0, 300.0]       # N m/rad
+spring_damping: [0.2, 0.3, 0.2, 0.02]         # N m s/rad
+motor_inertia: [0.02, 0.03, 0.02, 0.02]       # kg m^2, reflected through the gears
+# Motor friction 0.05 v + 0.05 tanh(v / 0.01) N m (DESIGN 3); no link-side friction.
+motor_viscous: [0.05, 0.05, 0.05, 0.05]       # N m s/rad
+motor_coulomb: [0.05, 0.05, 0.05, 0.05]       # N m
+coulomb_velocity: 0.01                        # rad/s
+link_viscous: [0.0, 0.0, 0.0, 0.0]
+link_coulomb: [0.0, 0.0, 0.0, 0.0]
+joint_limits:
+  - [-pi, pi]
+  - [-pi, pi]
+  - [-pi, pi]
+  - [-pi, pi]
