@@ -287,6 +287,20 @@ def test_fuzzy_output_at_start_is_table1_defuzzification(fmu, sigma2):
     c.close()
 
 
+def test_fuzzy_narrow_sets_do_not_give_nan(fmu):
+    # alpha = 0.5, rho = 1e-3: inputs stop at the outer centres (+-1) and, between
+    # centres, every membership underflows: the nearest set fires alone.
+    beta, h1 = 5.0, 0.1
+    theta = np.array([0.005, 0.0025]) / (1 - math.exp(-beta * h1))
+    c, q = fastsmc_case(fmu, h1, theta, {"fuzzy_alpha": 0.5, "fuzzy_rho": 1e-3})
+    np.testing.assert_array_equal(c.get("fuzzy"), [0.0, 0.0])    # rule (ZO, ZO)
+    c.step()
+    # x1 = 0.3 -> PM, 0.15 -> ZO; x2 ~ -1.1 -> NL (clamped), -0.72 -> NM: Table 1 gives PM
+    np.testing.assert_array_equal(c.get("fuzzy"), [0.5, 0.5])
+    assert np.all(np.isfinite(c.get("tau")))
+    c.close()
+
+
 def test_fastsmc_adaptive_gain_follows_the_euler_scheme(fmu):
     # On the reference at rest sigma = 0, so u_eq = 0 and L relaxes to eps.
     k0, eps, r0, gamma, h, n = 10.0, 3.0, 3.0, 5.0, 1e-3, 1200

@@ -201,6 +201,10 @@ static void derive(Instance *inst)
     for (int k = 0; k < FUZZY_SETS; ++k)
         m->fz_centre[k] = (k - FUZZY_SETS / 2) * R(VR_fuzzy_alpha);
     m->fz_inv_rho = 1.0 / R(VR_fuzzy_rho);
+    /* [-6, 6] (DESIGN 4), = the outer centres at the default alpha = 3; for a
+     * smaller alpha the inputs stop at the outer centres so that no input lies
+     * far outside every set (underflow, 0/0). */
+    m->fz_input_limit = fmin(FUZZY_INPUT_LIMIT, 2.0 * R(VR_fuzzy_alpha));
     m->fz_delta = R(VR_fuzzy_delta);
     m->fz_psi_max = R(VR_fuzzy_psi_max);
     m->cached_h = -1.0;
@@ -251,8 +255,18 @@ static void memberships(const ModelData *m, double x, double g[FUZZY_SETS])
         g[k] = exp(-z * z);
         sum += g[k];
     }
-    /* x is clamped to [-6, 6], so some membership is >= exp(-(3/(2 rho))^2)
-     * at the defaults and sum > 0. */
+    /* x is clamped to the span of the centres, so the nearest centre is within
+     * alpha/2 and sum >= exp(-(alpha/(2 rho))^2) > 0 unless rho << alpha; then
+     * the nearest set alone fires rather than 0/0. */
+    if (!(sum > 0.0)) {
+        int best = 0;
+        for (int k = 1; k < FUZZY_SETS; ++k)
+            if (fabs(x - m->fz_centre[k]) < fabs(x - m->fz_centre[best]))
+                best = k;
+        for (int k = 0; k < FUZZY_SETS; ++k)
+            g[k] = (k == best);
+        return;
+    }
     for (int k = 0; k < FUZZY_SETS; ++k)
         g[k] /= sum;
 }
@@ -335,9 +349,9 @@ static fmi2Status evaluate(Instance *inst, int capture)
              * theta, theta' inputs and its eq. 29 adaptation cannot be made
              * consistent; this is the design's resolution). */
             double g1[FUZZY_SETS], g2[FUZZY_SETS];
-            const double x1 = clamp(sigma * m->fz_scale_sigma, -FUZZY_INPUT_LIMIT, FUZZY_INPUT_LIMIT);
-            const double x2 = clamp((st + m->P_prev[i]) * m->fz_scale_dsigma,
-                                    -FUZZY_INPUT_LIMIT, FUZZY_INPUT_LIMIT);
+            const double lim = m->fz_input_limit;
+            const double x1 = clamp(sigma * m->fz_scale_sigma, -lim, lim);
+            const double x2 = clamp((st + m->P_prev[i]) * m->fz_scale_dsigma, -lim, lim);
             memberships(m, x1, g1);
             memberships(m, x2, g2);
             /* Product inference, centre-average defuzzification (eqs. 26-28):

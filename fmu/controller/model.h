@@ -31,6 +31,7 @@ typedef struct {
     double fz_scale_sigma, fz_scale_dsigma;
     double fz_centre[FUZZY_SETS]; /* -2a, -a, 0, a, 2a */
     double fz_inv_rho;
+    double fz_input_limit;        /* inputs clamped to [-limit, limit] */
     double fz_delta, fz_psi_max;
     double mpc_kp[NDOF], mpc_kd[NDOF];
     double tau_max[NDOF];
