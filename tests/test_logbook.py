@@ -1,0 +1,483 @@
+"""MCAP cycle logs: schemas, exact counts, an independent TypeScript reader, crash safety,
+and the shipped Foxglove layout's paths."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from jsonschema.validators import validator_for
+
+from cycle_runner.logbook import (
+    TOPICS, CycleLog, read_messages, read_topic_counts, remove_stale_parts, write_cycle,
+)
+from cycle_runner.record import CycleRecord
+from cycle_runner.robot import ArmModel
+
+ROOT = Path(__file__).resolve().parents[1]
+TESTS = Path(__file__).resolve().parent
+OFFICIAL = Path("/work/shared/foxglove-schemas")
+VENDORED = ROOT / "cycle_runner" / "foxglove_schemas"
+SCHEMAS = OFFICIAL if OFFICIAL.is_dir() else VENDORED
+LAYOUT = ROOT / "layouts" / "cycle-runner.foxglove-layout.json"
+ORIGIN = 1_700_000_000_000_000_000
+STEPS = 300
+
+
+# ----------------------------------------------------------------------------- stubs
+
+def make_arm() -> ArmModel:
+    n = 4
+    z = np.zeros(n)
+    return ArmModel(
+        dh=np.array([[0.0, math.pi / 2, 0.25, 0.0], [0.15, 0.0, 0.0, 0.0],
+                     [0.15, 0.0, 0.0, -math.pi / 2], [0.05, 0.0, 0.0, 0.0]]),
+        mass=np.array([0.45, 0.30, 0.50, 0.10]), com=np.zeros((n, 3)), inertia=np.zeros((n, 6)),
+        gravity=np.array([0.0, 0.0, -9.81]), tool_point=np.array([0.02, 0.0, -0.01]),
+        stiffness=np.full(n, 300.0), spring_damping=z, motor_inertia=z, motor_viscous=z,
+        motor_coulomb=z, link_viscous=z, link_coulomb=z, tau_max=np.array([6.0, 8.4, 6.0, 6.0]),
+        joint_limits=np.tile([-3.0, 3.0], (n, 1)), name="stub4",
+    )
+
+
+def stub_link_transforms(arm, q):
+    """Standard DH, the signature robot.link_transforms will have: poses of link1..n in base."""
+    out = np.empty((arm.ndof, 4, 4))
+    T = np.eye(4)
+    for i, (a, alpha, d, off) in enumerate(arm.dh):
+        th = q[i] + off
+        ct, st, ca, sa = math.cos(th), math.sin(th), math.cos(alpha), math.sin(alpha)
+        A = np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
+                      [0, sa, ca, d], [0, 0, 0, 1.0]])
+        T = T @ A
+        out[i] = T
+    return out
+
+
+def stub_tool(arm, q):
+    return (stub_link_transforms(arm, q)[-1] @ np.append(arm.tool_point, 1.0))[:3]
+
+
+def make_record(arm, steps=STEPS, capacity=None, seed=1) -> CycleRecord:
+    rng = np.random.default_rng(seed)
+    n = arm.ndof
+    rec = CycleRecord.allocate(capacity or steps, n)
+    dt = 1e-3
+    for k in range(steps):          # the way the co-simulation loop fills it: row by row
+        t = k * dt
+        rec.t[k] = t
+        rec.q_ref[k] = 0.3 * np.sin(2 * np.pi * 2 * t + np.arange(n))
+        rec.dq_ref[k] = 0.3 * 4 * np.pi * np.cos(2 * np.pi * 2 * t + np.arange(n))
+        rec.ddq_ref[k] = -0.3 * (4 * np.pi) ** 2 * np.sin(2 * np.pi * 2 * t + np.arange(n))
+        rec.q[k] = rec.q_ref[k] + 1e-3 * rng.standard_normal(n)
+        rec.dq[k] = rec.dq_ref[k]
+        rec.q_link[k] = rec.q[k] - 0.01
+        rec.dq_link[k] = rec.dq[k]
+        rec.tool[k] = stub_tool(arm, rec.q_link[k])
+        rec.tool_ref[k] = stub_tool(arm, rec.q_ref[k])
+        rec.tau[k] = rng.standard_normal(n)
+        rec.tau_applied[k] = np.clip(rec.tau[k], -arm.tau_max, arm.tau_max)
+        rec.sigma[k] = 1e-3 * rng.standard_normal(n)
+        rec.gain[k] = 450 + k
+        rec.fuzzy[k] = 0.1
+        rec.disturbance[k] = 0.5
+        rec.F_contact[k] = (-12.0, -16.0, 0.0) if 150 <= k < 220 else (0.0, 0.0, 0.0)
+        rec.energy[k] = 1.0 + t
+        rec.saturated[k, 1] = 100 <= k < 120
+        rec.saturated[k, 3] = k >= 250
+        rec.steps_done = k + 1
+    return rec
+
+
+OPTS = dict(link_transforms=stub_link_transforms, scene_rate_hz=50.0, reference_period_s=0.1)
+
+# 300 steps at 1 ms: numeric every row; scene rows 0, 20, ..., 280 and the last (299) = 16;
+# /scene/reference every 5th scene frame = 4; /log: start, j2 on, j2 off, j4 on, end = 5.
+EXPECTED = {
+    "/joint_states": 300, "/tool/error": 300, "/contact/force": 300, "/controller": 300,
+    "/tf": 16, "/tool/pose": 16, "/tool/reference": 16, "/scene/links": 16, "/scene/contact": 16,
+    "/scene/path": 16, "/scene/reference": 4, "/log": 5,
+}
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return make_arm()
+
+
+@pytest.fixture(scope="module")
+def logged(tmp_path_factory, arm):
+    folder = tmp_path_factory.mktemp("logs")
+    path = folder / "cycle-01.mcap"
+    rec = make_record(arm)
+    meta = {"scenario": {"name": "stub", "seed": "7"}, "fmus": {"controller_guid": "{abc}"}}
+    with CycleLog(path, meta, [("scenario.yaml", b"name: stub\n", "application/yaml")],
+                  log_time_origin_ns=ORIGIN) as log:
+        stats = write_cycle(log, rec, arm, 1, ORIGIN, **OPTS)
+    msgs = list(read_messages(path))
+    return path, rec, stats, msgs
+
+
+# ----------------------------------------------------------------------------- record
+
+def test_allocate_shapes_and_dtypes():
+    r = CycleRecord.allocate(10, 3)
+    assert r.steps_done == 0 and r.capacity == 10 and r.ndof == 3
+    assert r.q.shape == (10, 3) and r.tool.shape == (10, 3) and r.F_contact.shape == (10, 3)
+    assert r.t.shape == (10,) and r.energy.shape == (10,)
+    assert r.saturated.dtype == bool and r.q.dtype == np.float64
+    assert len(CycleRecord.signal_names()) == 19
+    r.steps_done = 4
+    assert r.done().q.shape == (4, 3)
+
+
+# ----------------------------------------------------------------------------- counts
+
+def test_counts_exact(logged):
+    path, _, stats, _ = logged
+    assert read_topic_counts(path) == EXPECTED
+    assert stats.counts == EXPECTED
+    assert stats.messages == 1305
+
+
+def test_early_stop_counts(tmp_path, arm):
+    rec = make_record(arm, steps=250, capacity=400)
+    path = tmp_path / "c.mcap"
+    with CycleLog(path) as log:
+        write_cycle(log, rec, arm, 3, ORIGIN, **OPTS)
+    counts = read_topic_counts(path)
+    # scene rows 0..240 step 20 (13) + last row 249 = 14; reference rows every 5th: 0, 5, 10 = 3
+    # /log: start, j2 on, j2 off, stopped early (j4 saturates only after step 250) = 4
+    assert counts == {**{t: 250 for t in ("/joint_states", "/tool/error", "/contact/force", "/controller")},
+                      **{t: 14 for t in ("/tf", "/tool/pose", "/tool/reference", "/scene/links",
+                                         "/scene/contact", "/scene/path")},
+                      "/scene/reference": 3, "/log": 4}
+    logs = [m[3] for m in read_messages(path, ["/log"])]
+    assert logs[-1]["level"] == 3
+    assert logs[-1]["message"].startswith("cycle 3 stopped early: 250 of 400 steps")
+
+
+def test_times_start_at_origin(logged):
+    _, rec, _, msgs = logged
+    assert min(m[2] for m in msgs) == ORIGIN
+    assert max(m[2] for m in msgs) == ORIGIN + 299_000_000
+    js = [m for m in msgs if m[0] == "/joint_states"]
+    assert js[123][3]["timestamp"] == {"sec": 1_700_000_000, "nsec": 123_000_000}
+    assert js[123][2] == ORIGIN + 123_000_000
+    # log times never go backwards in the file
+    lts = [m[2] for m in msgs]
+    assert lts == sorted(lts)
+
+
+def test_metadata_and_attachment(logged):
+    from mcap.reader import make_reader
+    path = logged[0]
+    with open(path, "rb") as f:
+        r = make_reader(f)
+        meta = {m.name: m.metadata for m in r.iter_metadata()}
+        att = [(a.name, a.media_type, a.data) for a in r.iter_attachments()]
+    assert meta["scenario"] == {"name": "stub", "seed": "7"}
+    assert meta["fmus"] == {"controller_guid": "{abc}"}
+    assert meta["cycle"]["cycle_index"] == "1"
+    assert meta["cycle"]["steps_done"] == "300"
+    assert meta["cycle"]["saturated_steps"] == "j1 0, j2 20, j3 0, j4 50"
+    assert meta["logbook"]["mcap"] == "1.6.0"
+    assert att == [("scenario.yaml", "application/yaml", b"name: stub\n")]
+
+
+# ----------------------------------------------------------------------------- schemas
+
+def test_foxglove_messages_validate_against_official_schemas(logged):
+    path, _, _, msgs = logged
+    validators = {}
+    checked = 0
+    for topic, schema_name, _, data in msgs:
+        if not schema_name.startswith("foxglove."):
+            continue
+        if schema_name not in validators:
+            schema = json.loads((SCHEMAS / (schema_name.split(".", 1)[1] + ".json")).read_text())
+            validators[schema_name] = validator_for(schema)(schema)
+        errors = list(validators[schema_name].iter_errors(data))
+        assert errors == [], f"{topic}: {errors[0].message}"
+        checked += 1
+    assert checked == 16 * 6 + 4 + 5
+    assert sorted(validators) == ["foxglove.FrameTransforms", "foxglove.Log", "foxglove.PoseInFrame",
+                                  "foxglove.SceneUpdate"]
+
+
+def test_schema_records_carry_official_text(logged):
+    from mcap.reader import make_reader
+    with open(logged[0], "rb") as f:
+        summary = make_reader(f).get_summary()
+    by_name = {s.name: s for s in summary.schemas.values()}
+    assert len(by_name) == 8
+    for name, s in by_name.items():
+        assert s.encoding == "jsonschema"
+        if name.startswith("foxglove."):
+            assert s.data == (SCHEMAS / (name.split(".", 1)[1] + ".json")).read_bytes()
+    assert {c.topic: by_name_of(summary, c) for c in summary.channels.values()} == TOPICS
+    assert {c.message_encoding for c in summary.channels.values()} == {"json"}
+
+
+def by_name_of(summary, channel):
+    return summary.schemas[channel.schema_id].name
+
+
+@pytest.mark.skipif(not OFFICIAL.is_dir(), reason="no /work/shared/foxglove-schemas on this machine")
+def test_vendored_schemas_are_the_official_files():
+    names = sorted(p.name for p in VENDORED.glob("*.json"))
+    assert names == ["FrameTransforms.json", "Log.json", "PoseInFrame.json", "SceneUpdate.json"]
+    for n in names:
+        assert (VENDORED / n).read_bytes() == (OFFICIAL / n).read_bytes()
+
+
+def test_project_messages_validate_against_their_schemas(logged):
+    from mcap.reader import make_reader
+    with open(logged[0], "rb") as f:
+        summary = make_reader(f).get_summary()
+    schemas = {s.name: json.loads(s.data) for s in summary.schemas.values()}
+    checked = 0
+    for topic, name, _, data in logged[3][::7]:
+        if name.startswith("cycle_runner."):
+            s = schemas[name]
+            assert list(validator_for(s)(s).iter_errors(data)) == []
+            checked += 1
+    assert checked > 100
+
+
+# ----------------------------------------------------------------------------- content
+
+def test_tf_chain_reproduces_forward_kinematics(logged, arm):
+    _, rec, _, msgs = logged
+    tf = [m[3] for m in msgs if m[0] == "/tf"]
+    row = 140                                   # 8th scene frame
+    chain = tf[7]["transforms"]
+    assert [(t["parent_frame_id"], t["child_frame_id"]) for t in chain] == [
+        ("base", "link1"), ("link1", "link2"), ("link2", "link3"), ("link3", "link4"), ("link4", "tool")]
+    T = np.eye(4)
+    for t in chain:
+        x, y, z, w = (t["rotation"][k] for k in "xyzw")
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        A = np.eye(4)
+        A[:3, :3] = R
+        A[:3, 3] = [t["translation"][k] for k in "xyz"]
+        T = T @ A
+    ref = stub_link_transforms(arm, rec.q_link[row])
+    assert np.abs(T[:3, 3] - rec.tool[row]).max() < 1e-7
+    assert np.abs(T[:3, :3] - ref[-1][:3, :3]).max() < 1e-7
+    pose = [m[3] for m in msgs if m[0] == "/tool/pose"][7]["pose"]
+    assert np.abs(np.array([pose["position"][k] for k in "xyz"]) - rec.tool[row]).max() < 1e-9
+
+
+def test_link_entities_end_at_their_frame_origins(logged, arm):
+    """Each link's polyline, drawn in its own frame, starts at the parent frame's origin."""
+    _, rec, _, msgs = logged
+    upd = [m[3] for m in msgs if m[0] == "/scene/links"][3]
+    ents = {e["id"]: e for e in upd["entities"]}
+    assert sorted(ents) == ["link1", "link2", "link3", "link4", "tool"]
+    assert all(e["frame_locked"] for e in ents.values())
+    T = stub_link_transforms(arm, rec.q_link[60])
+    for i in range(1, 4):
+        p0 = ents[f"link{i + 1}"]["lines"][0]["points"][0]
+        in_base = T[i] @ np.array([p0["x"], p0["y"], p0["z"], 1.0])
+        assert np.abs(in_base[:3] - T[i - 1][:3, 3]).max() < 1e-9
+
+
+def test_contact_arrow_and_path(logged):
+    _, rec, _, msgs = logged
+    contact = [m[3] for m in msgs if m[0] == "/scene/contact"]
+    arrows = [len(u["entities"][0]["arrows"]) for u in contact]
+    assert arrows == [0] * 8 + [1] * 3 + [0] * 5        # force on for steps 150..219: frames 160, 180, 200
+    a = contact[8]["entities"][0]["arrows"][0]
+    assert a["shaft_length"] + a["head_length"] == pytest.approx(20.0 * 0.005)
+    path = [m[3] for m in msgs if m[0] == "/scene/path"]
+    assert [len(u["entities"][0]["lines"][0]["points"]) for u in path] == list(range(1, 17))
+    refc = [m[3] for m in msgs if m[0] == "/scene/reference"]
+    assert len(refc[0]["entities"][0]["lines"][0]["points"]) == 16
+
+
+def test_log_events(logged):
+    logs = [m[3] for m in logged[3] if m[0] == "/log"]
+    assert [(l["level"], l["timestamp"]["nsec"]) for l in logs] == [
+        (2, 0), (3, 100_000_000), (2, 120_000_000), (3, 250_000_000), (2, 299_000_000)]
+    assert logs[2]["message"] == "j2 saturation ended after 20.0 ms"
+    assert logs[-1]["message"] == "cycle 1 end: 300 steps, t = 0.2990 s; saturated steps: j1 0, j2 20, j3 0, j4 50"
+
+
+def test_non_finite_values_become_null(tmp_path, arm):
+    rec = make_record(arm, steps=60)
+    rec.q[10, 2] = np.nan
+    rec.q_link[20, 0] = np.inf               # scene frame 20 is skipped
+    path = tmp_path / "nan.mcap"
+    with CycleLog(path) as log:
+        write_cycle(log, rec, arm, 1, ORIGIN, **OPTS)
+    from mcap.reader import make_reader
+
+    def strict(s):
+        raise ValueError(s)
+    with open(path, "rb") as f:
+        raw = [(c.topic, json.loads(m.data, parse_constant=strict)) for _, c, m in make_reader(f).iter_messages()]
+    js = [d for t, d in raw if t == "/joint_states"]
+    assert js[10]["joints"][2]["position"] is None
+    assert js[10]["joints"][2]["error"] is None
+    assert sum(1 for t, _ in raw if t == "/tf") == 3     # rows 0, 40, 59 (20 skipped)
+
+
+# ----------------------------------------------------------------------------- second reader
+
+def _node_counts(path: Path) -> dict:
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("node is not installed: the TypeScript @mcap/core reader cannot run")
+    if not (TESTS / "node_modules" / "@mcap" / "core").is_dir():
+        npm = shutil.which("npm")
+        assert npm, "node is present but npm is not: cannot install tests/package-lock.json"
+        subprocess.run([npm, "ci", "--no-audit", "--no-fund"], cwd=TESTS, check=True,
+                       capture_output=True, timeout=180)
+    out = subprocess.run([node, str(TESTS / "mcap_reader.mjs"), str(path)], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)
+
+
+def test_typescript_reader_agrees(logged):
+    path = logged[0]
+    res = _node_counts(path)
+    py = read_topic_counts(path)
+    assert res["indexed"] == py
+    assert res["stream"] == py
+    assert res["statistics"] == py
+    assert res["messages"] == 1305
+    assert res["json_errors"] == 0
+    assert res["schemas"]["/tf"] == ["foxglove.FrameTransforms", "jsonschema", "json"]
+    assert sorted(res["metadata"]) == ["cycle", "fmus", "logbook", "scenario"]
+    assert res["attachments"] == ["scenario.yaml"]
+
+
+# ----------------------------------------------------------------------------- crash safety
+
+def test_exception_leaves_no_mcap(tmp_path, arm):
+    rec = make_record(arm, steps=50)
+    path = tmp_path / "cycle-02.mcap"
+    with pytest.raises(RuntimeError, match="boom"):
+        with CycleLog(path) as log:
+            write_cycle(log, rec, arm, 2, ORIGIN, **OPTS)
+            raise RuntimeError("boom")
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+    with pytest.raises(RuntimeError, match="boom"):
+        with CycleLog(path, keep_part_on_error=True) as log:
+            write_cycle(log, rec, arm, 2, ORIGIN, **OPTS)
+            raise RuntimeError("boom")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cycle-02.mcap.part"]
+    assert remove_stale_parts(tmp_path) == [tmp_path / "cycle-02.mcap.part"]
+    assert list(tmp_path.iterdir()) == []
+
+
+CHILD = textwrap.dedent("""
+    import sys, numpy as np
+    sys.path[:0] = [{root!r}, {tests!r}]
+    from test_logbook import make_arm, make_record, OPTS, ORIGIN
+    from cycle_runner.logbook import CycleLog, write_cycle
+    arm = make_arm()
+    rec = make_record(arm)
+    folder = sys.argv[1]
+    with CycleLog(folder + "/cycle-01.mcap") as log:
+        write_cycle(log, rec, arm, 1, ORIGIN, **OPTS)
+    with CycleLog(folder + "/cycle-02.mcap", chunk_size=4096) as log:
+        write_cycle(log, rec, arm, 2, ORIGIN, **OPTS)
+        cid = log.channel("/joint_states", "cycle_runner.JointStates")
+        data = b'{{"timestamp":{{"sec":0,"nsec":0}},"energy":0,"joints":[]}}'
+        print("writing", flush=True)
+        k = 0
+        while True:                      # still writing when the parent kills us
+            log.write(cid, ORIGIN + k, data)
+            k += 1
+""")
+
+
+def test_sigkill_mid_write_leaves_finished_cycles_only(tmp_path):
+    script = tmp_path / "child.py"
+    script.write_text(CHILD.format(root=str(ROOT), tests=str(TESTS)))
+    out = tmp_path / "logs"
+    out.mkdir()
+    p = subprocess.Popen([sys.executable, str(script), str(out)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "writing"
+        part = out / "cycle-02.mcap.part"
+        while part.stat().st_size < 200_000:          # chunks of 4 KiB are reaching the disk
+            pass
+        os.kill(p.pid, signal.SIGKILL)
+        assert p.wait(timeout=30) == -signal.SIGKILL
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert sorted(q.name for q in out.iterdir()) == ["cycle-01.mcap", "cycle-02.mcap.part"]
+    assert read_topic_counts(out / "cycle-01.mcap") == EXPECTED
+
+
+# ----------------------------------------------------------------------------- layout
+
+_TOKEN = re.compile(r'\.(\w+)|\[:\]|\{(\w+)==("[^"]*"|-?[\d.]+)\}')
+
+
+def eval_path(message, path: str) -> list:
+    """Foxglove message path (the subset the layout uses) on one decoded message."""
+    vals = [message]
+    pos = 0
+    while pos < len(path):
+        m = _TOKEN.match(path, pos)
+        assert m, f"cannot parse {path!r} at {path[pos:]!r}"
+        pos = m.end()
+        if m.group(1):
+            vals = [v[m.group(1)] for v in vals if isinstance(v, dict) and m.group(1) in v]
+        elif m.group(0) == "[:]":
+            vals = [x for v in vals if isinstance(v, list) for x in v]
+        else:
+            key, want = m.group(2), json.loads(m.group(3))
+            vals = [v for v in vals if isinstance(v, dict) and v.get(key) == want]
+    return vals
+
+
+def test_layout_structure_and_paths(logged):
+    layout = json.loads(LAYOUT.read_text())
+    assert sorted(layout) == ["configById", "globalVariables", "layout", "playbackConfig", "userNodes"]
+    msgs = logged[3]
+    first = {}
+    for topic, _, _, data in msgs:
+        first.setdefault(topic, []).append(data)
+    kinds = {}
+    n_paths = 0
+    for pid, cfg in layout["configById"].items():
+        kind = pid.split("!")[0]
+        kinds[kind] = kinds.get(kind, 0) + 1
+        if kind == "Plot":
+            for p in cfg["paths"]:
+                topic, _, rest = p["value"].partition(".")
+                assert topic in first, f"{pid}: topic {topic} is not logged"
+                got = eval_path(first[topic][-1], "." + rest)
+                assert len(got) == 1 and isinstance(got[0], (int, float)), f"{pid}: {p['value']} -> {got}"
+                n_paths += 1
+        elif kind == "3D":
+            assert cfg["followTf"] == "base"
+            assert sorted(t for t, v in cfg["topics"].items() if v["visible"]) == [
+                "/scene/contact", "/scene/links", "/scene/path", "/scene/reference", "/tool/pose",
+                "/tool/reference"]
+        elif kind == "RawMessages":
+            assert cfg["topicPath"] == "/log"
+    assert kinds == {"3D": 1, "Plot": 5, "RawMessages": 1}
+    assert n_paths == 24
+    # every panel id in configById appears once in the layout tree
+    ids = re.findall(r'"([A-Za-z0-9]+![a-z0-9]+)"', json.dumps(layout["layout"]))
+    assert sorted(ids) == sorted(layout["configById"])
