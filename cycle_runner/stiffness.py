@@ -1,0 +1,128 @@
+"""The stiffness identification model: joint springs K = diag(k_theta) bent by
+the link load and by a contact force at the tool.
+
+Link side of the elastic-joint arm (DESIGN section 3), static part:
+    K (q_m - q_l) + J^T F_e = tau_link(q_l, q_l', q_l'')
+so the links sit at q_l = q_m + K^-1 (J^T F_e - tau_link) and the tool is off by
+    dX = J K^-1 J^T F_e                                   (paper eq. 34)
+The motor reference that puts the links on the curve q_c is therefore
+    q_ref = q_c + K^-1 tau_link0(q_c, q_c', q_c'') - K^-1 J^T F_e.
+Units: m, rad, N, N m, N m/rad.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from cycle_runner.robot import ArmModel, inverse_dynamics, point_jacobian
+from cycle_runner.trajectory import (
+    JointOffset, JointReference, periodic_derivatives, periodic_lowpass,
+)
+
+
+def compliance(J: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Task-space compliance C = J K^-1 J^T. J (..., 3, n) m/rad, k (n,) N m/rad -> (..., 3, 3) m/N."""
+    J = np.asarray(J, float)
+    return (J / np.asarray(k, float)) @ np.swapaxes(J, -1, -2)
+
+
+def joint_deflection(J: np.ndarray, k: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Joint deflection of the links relative to the motors, e = K^-1 J^T F   (eqs. 31, 33).
+
+    J (..., 3, n) m/rad, k (n,) N m/rad, F (..., 3) N -> (..., n) rad.
+    """
+    tau = np.einsum("...in,...i->...n", np.asarray(J, float), np.asarray(F, float))
+    return tau / np.asarray(k, float)
+
+
+def tool_deflection(J: np.ndarray, k: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Small-deflection tool displacement dX = J K^-1 J^T F   (eq. 34). -> (..., 3) m."""
+    return np.einsum("...in,...n->...i", np.asarray(J, float), joint_deflection(J, k, F))
+
+
+def estimate_contact_force(J_path: np.ndarray, joint_disturbance: np.ndarray, step: float | None = None,
+                           cutoff: float | None = None, rcond: float = 1e-8) -> np.ndarray:
+    """Contact force that best explains the joint disturbance, per sample:
+
+        F_hat_k = argmin_F |J_k^T F - d_k|^2 = (J_k^T)^+ d_k
+
+    d is the generalized torque acting on the links in the sense of the motor torque
+    (positive adds to tau), e.g. the controller's disturbance estimate. With `cutoff`
+    (Hz, needs `step`) the result is low-passed zero-phase over the periodic cycle.
+    J_path (N, 3, n) m/rad, joint_disturbance (N, n) N m -> (N, 3) N.
+    """
+    JT = np.swapaxes(np.asarray(J_path, float), -1, -2)
+    F = np.einsum("kin,kn->ki", np.linalg.pinv(JT, rcond=rcond), np.asarray(joint_disturbance, float))
+    if cutoff is not None:
+        if step is None:
+            raise ValueError("estimate_contact_force: smoothing needs the sample step")
+        F = periodic_lowpass(F, step, cutoff)
+    return F
+
+
+def torque_residual_disturbance(arm: ArmModel, step: float, q_m: np.ndarray, tau: np.ndarray,
+                                cutoff: float | None = 10.0) -> np.ndarray:
+    """Joint disturbance from the applied torque and the nominal rigid model seen from the motors:
+
+        d = (M0(q) + B0) q'' + C0(q, q') q' + G0(q) + F0(q') - tau
+    with q = q_m, q', q'' its periodic derivatives, B0 the motor inertias and F0 the
+    motor friction (viscous + smoothed Coulomb). A stand-in for a law that logs no
+    disturbance estimate; q_m is low-passed at `cutoff` Hz first, zero-phase.
+    q_m, tau (N, n) over one periodic cycle -> (N, n) N m.
+    """
+    q = np.asarray(q_m, float)
+    if cutoff is not None:
+        q = periodic_lowpass(q, step, cutoff)
+    dq, ddq = periodic_derivatives(q, step)
+    model = inverse_dynamics(arm, q, dq, ddq) + arm.motor_inertia * ddq \
+        + arm.motor_viscous * dq + arm.motor_coulomb * np.tanh(dq / arm.coulomb_velocity)
+    return model - np.asarray(tau, float)
+
+
+def stiffness_correction(arm: ArmModel, reference: JointReference, F_hat: np.ndarray,
+                         cutoff: float | None = 5.0) -> JointOffset:
+    """Motor-reference offset that cancels the predicted deflection under F_hat:
+
+        dq_S(t) = -K^-1 J(q_c(t))^T F_hat(t)
+    low-passed zero-phase and periodic at `cutoff` Hz, with derivatives by
+    periodic_derivatives. reference (the curve's joint path q_c), F_hat (N, 3) N ->
+    JointOffset (N, n). A rigid arm gets a zero offset.
+    """
+    N, n = reference.q.shape
+    if arm.rigid:
+        return JointOffset.zeros(N, n)
+    J = point_jacobian(arm, reference.q)
+    off = -joint_deflection(J, arm.stiffness, F_hat)
+    if cutoff is not None:
+        off = periodic_lowpass(off, reference.step, cutoff)
+    return JointOffset.from_samples(off, reference.step)
+
+
+def gravity_predeflection(arm: ArmModel, q_c: np.ndarray, dq_c: np.ndarray, ddq_c: np.ndarray) -> np.ndarray:
+    """Spring wind-up that carries the nominal link load along the path:
+
+        dq_G = K^-1 tau_link0(q_c, q_c', q_c'')
+    tau_link0 the nominal link inverse dynamics (gravity, inertia, Coriolis, and the
+    link friction of the model). q_c, dq_c, ddq_c (N, n) -> (N, n) rad; zero for a rigid arm.
+    """
+    q_c = np.asarray(q_c, float)
+    if arm.rigid:
+        return np.zeros_like(q_c)
+    dq_c = np.asarray(dq_c, float)
+    tau = inverse_dynamics(arm, q_c, dq_c, ddq_c) + arm.link_viscous * dq_c \
+        + arm.link_coulomb * np.tanh(dq_c / arm.coulomb_velocity)
+    return tau / arm.stiffness
+
+
+def predeflected_reference(arm: ArmModel, reference: JointReference, periodic: bool = True) -> JointReference:
+    """q_ref = q_c + K^-1 tau_link0(q_c, q_c', q_c''), with consistent derivatives.
+
+    The offset's derivatives come from periodic_derivatives (periodic=True, a closed
+    cycle) or from a not-a-knot cubic spline (an open reference such as the
+    expression case). The task-space reference x is unchanged.
+    """
+    off = gravity_predeflection(arm, reference.q, reference.dq, reference.ddq)
+    if periodic:
+        return reference.offset_by(JointOffset.from_samples(off, reference.step))
+    from scipy.interpolate import CubicSpline
+    sp = CubicSpline(reference.t, off, axis=0)
+    return reference.offset_by(JointOffset(off, sp(reference.t, 1), sp(reference.t, 2)))
