@@ -426,7 +426,15 @@ def _default_link_transforms():
 
 def _base_frames(link_transforms: Callable, arm, q: np.ndarray) -> np.ndarray:
     """(M, n, 4, 4) poses of frames link1..linkn in base for each row of q (M, n)."""
+    if q.shape[0] == 0:
+        return np.zeros((0, q.shape[1], 4, 4))
     n = q.shape[1]
+    try:                            # robot.link_transforms takes a path (M, n) at once
+        T = np.asarray(link_transforms(arm, q), dtype=np.float64)
+        if T.shape == (q.shape[0], n, 4, 4):
+            return T
+    except (TypeError, ValueError, IndexError):
+        pass                        # a one-configuration function: call it row by row
     out = np.empty((q.shape[0], n, 4, 4))
     for k, qk in enumerate(q):
         T = np.asarray(link_transforms(arm, qk), dtype=np.float64)

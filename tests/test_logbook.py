@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -415,8 +416,11 @@ def test_sigkill_mid_write_leaves_finished_cycles_only(tmp_path):
     try:
         assert p.stdout.readline().strip() == "writing"
         part = out / "cycle-02.mcap.part"
+        deadline = time.monotonic() + 60
         while part.stat().st_size < 200_000:          # chunks of 4 KiB are reaching the disk
-            pass
+            assert p.poll() is None, "the child died before it was killed"
+            assert time.monotonic() < deadline, "the child wrote too slowly"
+            time.sleep(0.005)
         os.kill(p.pid, signal.SIGKILL)
         assert p.wait(timeout=30) == -signal.SIGKILL
     finally:
@@ -481,3 +485,19 @@ def test_layout_structure_and_paths(logged):
     # every panel id in configById appears once in the layout tree
     ids = re.findall(r'"([A-Za-z0-9]+![a-z0-9]+)"', json.dumps(layout["layout"]))
     assert sorted(ids) == sorted(layout["configById"])
+
+
+def test_default_kinematics_is_robot_link_transforms(tmp_path):
+    """Without link_transforms=..., write_cycle uses cycle_runner.robot's (batched over rows)."""
+    from cycle_runner import robot
+    arm = robot.paper_4dof_arm()
+    rec = make_record(arm)
+    path = tmp_path / "real.mcap"
+    with CycleLog(path) as log:
+        write_cycle(log, rec, arm, 1, ORIGIN, scene_rate_hz=50.0, reference_period_s=0.1)
+    assert read_topic_counts(path) == EXPECTED
+    tf = [m[3] for m in read_messages(path, ["/tf"])][7]["transforms"]
+    T0 = robot.link_transforms(arm, rec.q_link[140])
+    t = tf[0]["translation"]
+    assert np.abs(np.array([t["x"], t["y"], t["z"]]) - T0[0][:3, 3]).max() < 1e-9
+    assert np.abs(stub_link_transforms(arm, rec.q_link[140]) - T0).max() < 1e-12
