@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ast
 import difflib
+import functools
 import math
 import re
 from collections.abc import Hashable
@@ -22,12 +23,13 @@ import numpy as np
 import yaml
 
 from .robot import ArmModel
+from .trajectory import TrajectoryError, evaluate_expression
 from .variables import LAWS, TORQUE_ERROR_SHAPES, controller_variables, plant_variables
 
 __all__ = [
     "ScenarioError", "Scenario", "Uncertainty", "TorqueError", "Contact", "Disturbances",
     "JointTrajectory", "ClosedCurve", "Trajectory", "Mpc", "Controller", "Cosim", "Ilc", "Cycle",
-    "Logging", "SourceFile", "load_scenario", "with_overrides", "gain_names", "compile_expression",
+    "Logging", "SourceFile", "load_scenario", "with_overrides", "gain_names",
     "JOINT_MODELS", "CURVE_SHAPES", "LEARNING", "COUPLINGS",
 ]
 
@@ -122,18 +124,16 @@ class JointTrajectory:
     def period(self) -> float:
         return self.duration
 
-    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """q, dq, ddq at times t, each of shape (n, len(t))."""
-        t = np.asarray(t, float)
-        return tuple(np.stack([compile_expression(e)(t) for e in exprs])  # type: ignore[return-value]
-                     for exprs in (self.q, self.dq, self.ddq))
-
 
 @dataclass(frozen=True)
 class ClosedCurve:
     """A closed tool path in a horizontal plane; trajectory.py turns it into joint references.
 
-    Only the fields of the chosen shape are set; the others are None.
+    Only the fields of the chosen shape are set; the others are None. Where each shape starts:
+    circle/ellipse at ``start`` (see start_angle), rounded_rectangle mid -x edge, figure_eight at
+    its centre crossing, spline at its first waypoint (the loader rotates the list to ``start``).
+    ``tool_pitch`` is an elevation (pitch joints summed, -pi/2 = pointing down); robot.tool_pitch
+    and trajectory.cartesian_reference(pitch=) measure below horizontal: pass ``tool_pitch_down``.
     """
 
     shape: str
@@ -141,7 +141,8 @@ class ClosedCurve:
     dwell: float = 0.0                  # s at the start point after the curve
     center: Optional[tuple[float, float, float]] = None
     radius: Optional[float] = None                      # circle
-    semi_axes: Optional[tuple[float, float]] = None     # ellipse, figure_eight (x, y half-extents)
+    semi_axes: Optional[tuple[float, float]] = None     # ellipse; figure_eight: x, y half-extents
+                                                        # (trajectory.figure_eight's `size`)
     size: Optional[tuple[float, float]] = None          # rounded_rectangle (x, y full extents)
     corner_radius: Optional[float] = None               # rounded_rectangle
     waypoints: Optional[tuple[tuple[float, float, float], ...]] = None  # spline, base frame
@@ -156,6 +157,19 @@ class ClosedCurve:
     @property
     def period(self) -> float:
         return self.duration + self.dwell
+
+    @property
+    def tool_pitch_down(self) -> float:
+        """Tool angle below horizontal (robot.tool_pitch's convention): pi/2 = pointing down."""
+        return -self.tool_pitch
+
+    @property
+    def start_angle(self) -> float:
+        """Circle/ellipse: angle th of ``start`` in x = c + a cos(th), y = c + b sin(th); else 0."""
+        if self.start is None or self.shape not in ("circle", "ellipse"):
+            return 0.0
+        a, b = self.semi_axes if self.shape == "ellipse" else (self.radius, self.radius)
+        return math.atan2((self.start[1] - self.center[1]) / b, (self.start[0] - self.center[0]) / a)
 
 
 Trajectory = Union[JointTrajectory, ClosedCurve]
@@ -620,12 +634,13 @@ _FUNCS: dict[str, Callable] = {
 }
 _CONSTS = {"pi": math.pi, "e": math.e}
 _BINOPS = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow)
-EXPRESSION_HELP = "+ - * / ** ( ), pi, e, " + ", ".join(sorted(_FUNCS))
+EXPRESSION_HELP = "+ - * / ** ( ), pi, e and numpy functions (sin, cos, exp, sqrt, ...)"
 
 
 def _check_ast(expr: str, names: frozenset[str]) -> ast.Expression:
     """Parse and whitelist: arithmetic, the functions above, the given names. No attributes or calls
-    of anything else, so evaluating it cannot reach Python."""
+    of anything else, so evaluating it cannot reach Python. (Joint references in t are checked by
+    trajectory.evaluate_expression, the function that will evaluate them.)"""
     try:
         tree = ast.parse(expr.strip(), mode="eval")
     except SyntaxError:
@@ -662,19 +677,6 @@ def _constant_expression(expr: str) -> float:
     tree = _check_ast(expr, frozenset())
     with np.errstate(all="ignore"):
         return float(eval(compile(tree, "<scenario>", "eval"), {"__builtins__": {}}, {**_FUNCS, **_CONSTS}))
-
-
-def compile_expression(expr: str) -> Callable[[np.ndarray], np.ndarray]:
-    """A validated expression in t as a vectorised function: f(t) has t's shape."""
-    code = compile(_check_ast(expr, frozenset({"t"})), "<scenario>", "eval")
-
-    def f(t: np.ndarray) -> np.ndarray:
-        t = np.asarray(t, float)
-        with np.errstate(all="ignore"):
-            v = eval(code, {"__builtins__": {}}, {**_FUNCS, **_CONSTS, "t": t})
-        return np.broadcast_to(np.asarray(v, float), t.shape).copy()
-
-    return f
 
 
 # ----------------------------------------------------------------------------------------------
@@ -884,14 +886,13 @@ def _whole_steps(at: _At, value: float, step: float) -> None:
 
 
 _JOINT_KEYS = ("kind", "q", "dq", "ddq", "duration", "initial_q")
-_CURVE_COMMON = ("kind", "shape", "plane", "start", "direction", "tool_pitch", "elbow", "duration", "dwell",
-                 "timing")
+_CURVE_COMMON = ("kind", "shape", "plane", "start", "tool_pitch", "elbow", "duration", "dwell", "timing")
 _SHAPE_KEYS = {
-    "circle": ("center", "radius"),
-    "ellipse": ("center", "semi_axes"),
-    "rounded_rectangle": ("center", "size", "corner_radius"),
-    "figure_eight": ("center", "semi_axes"),
-    "spline": ("waypoints",),
+    "circle": ("center", "radius", "direction"),
+    "ellipse": ("center", "semi_axes", "direction"),
+    "rounded_rectangle": ("center", "size", "corner_radius", "direction"),
+    "figure_eight": ("center", "semi_axes", "direction"),
+    "spline": ("waypoints",),   # the waypoints' order is the direction
 }
 
 
@@ -922,14 +923,12 @@ def _read_joint_trajectory(at: _At, n: int, step: float) -> JointTrajectory:
             if isinstance(e, bool) or not isinstance(e, (str, int, float)):
                 a.fail(f"expected an expression, got {_kind(e)}", expr_desc)
             e = str(e)
+            fn = functools.partial(evaluate_expression, e, what=f"{key}[{len(exprs[key]) + 1}]")
             try:
-                fn = compile_expression(e)
-                v = fn(t)
-            except (ValueError, ArithmeticError, TypeError) as exc:
-                a.fail(f"{exc} in {_clip(e)!r}", expr_desc)
-            bad = ~np.isfinite(v)
-            if bad.any():
-                a.fail(f"not finite at t = {_fmt(float(t[bad][0]))} s", "an expression finite over the cycle")
+                fn(t)
+            except TrajectoryError as exc:
+                # Its message may carry its own "; allowed: ..." list; ours follows.
+                a.fail(str(exc).split("; allowed:")[0], expr_desc)
             exprs[key] += (e,)
             values[key].append(fn)
     # dq and ddq are the controller's feed-forward: a typo there is silent, so check them against q.
@@ -953,15 +952,17 @@ def _read_joint_trajectory(at: _At, n: int, step: float) -> JointTrajectory:
 
 def _read_closed_curve(at: _At, step: float) -> ClosedCurve:
     all_shape_keys = tuple(dict.fromkeys(k for ks in _SHAPE_KEYS.values() for k in ks))
-    # Validate the shape first: which keys are allowed depends on it.
-    v = at.value
-    if "shape" not in v:
+    # The shape first: which keys are allowed depends on it.
+    if "shape" not in at.value:
         _At(at.ctx, f"{at.field}.shape", at.line, None).fail("missing required field", ", ".join(CURVE_SHAPES))
     shape = _Choice(CURVE_SHAPES, "curve shape").read(at.key("shape"))
     own = _SHAPE_KEYS[shape]
     reserved = {k: f"not used by shape '{shape}' (it takes {', '.join(own)})" for k in all_shape_keys if k not in own}
     f = _Fields(at, _CURVE_COMMON + own, reserved=reserved)
-    pos = lambda unit="m": _Num(0, lo_open=True, unit=unit)  # noqa: E731
+
+    def pos(unit: str = "m") -> _Num:
+        return _Num(0, lo_open=True, unit=unit)
+
     duration = f.get("duration", pos("s"))
     _whole_steps(f.sub("duration"), duration, step)
     dwell = f.get("dwell", _Num(0, unit="s"), 0.0)
@@ -970,61 +971,69 @@ def _read_closed_curve(at: _At, step: float) -> ClosedCurve:
     kw: dict[str, Any] = {}
     if "center" in own:
         kw["center"] = f.get("center", _VEC3)
+        kw["direction"] = f.get("direction", _Choice(("ccw", "cw"), "direction"), "ccw")
     if shape == "circle":
         kw["radius"] = f.get("radius", pos())
     if shape in ("ellipse", "figure_eight"):
-        kw["semi_axes"] = f.get("semi_axes", _Vec(pos(), 2, desc="a list of 2 numbers > 0 [x, y] (m)"))
+        kw["semi_axes"] = f.get("semi_axes", _Vec(pos(), 2, desc="a list of 2 numbers > 0 [x, y] (m), half-extents"))
     if shape == "rounded_rectangle":
-        kw["size"] = f.get("size", _Vec(pos(), 2, desc="a list of 2 numbers > 0 [x, y] (m), full extents"))
-        kw["corner_radius"] = cr = f.get("corner_radius", _Num(0, unit="m"))
-        if cr > min(kw["size"]) / 2:
-            f.sub("corner_radius").fail(f"{_fmt(cr)} m exceeds half the smaller side ({_fmt(min(kw['size']) / 2)} m)",
-                                        f"a number in [0, {_fmt(min(kw['size']) / 2)}] (m)")
+        kw["size"] = size = f.get("size", _Vec(pos(), 2, desc="a list of 2 numbers > 0 [x, y] (m), full extents"))
+        half = min(size) / 2
+        kw["corner_radius"] = cr = f.get("corner_radius", pos())
+        if cr > half:
+            f.sub("corner_radius").fail(f"{_fmt(cr)} m exceeds half the smaller side ({_fmt(half)} m)",
+                                        f"a number in (0, {_fmt(half)}] (m)")
     if shape == "spline":
-        wp_at = f.sub("waypoints") if f.has("waypoints") else None
-        kw["waypoints"] = wps = f.get("waypoints", _Vec(_VEC3, min_len=3, desc="a list of 3 or more points [x, y, z] (m)"))
+        kw["waypoints"] = wps = f.get("waypoints", _Vec(_VEC3, min_len=3,
+                                                        desc="a list of 3 or more points [x, y, z] (m)"))
+        items = f.sub("waypoints").items()
         for i in range(len(wps)):
-            a, b = np.array(wps[i]), np.array(wps[(i + 1) % len(wps)])
-            if np.linalg.norm(a - b) < 1e-9:
-                wp_at.items()[(i + 1) % len(wps)].fail("repeats the previous waypoint (the curve closes by itself)",
-                                                        "distinct consecutive points")
-            if abs(a[2] - wps[0][2]) > 1e-9:
-                wp_at.items()[i].fail(f"z = {_fmt(a[2])} m differs from the first waypoint's", "points in one xy plane")
+            j = (i + 1) % len(wps)
+            if np.linalg.norm(np.subtract(wps[i], wps[j])) < 1e-9:
+                items[j].fail("repeats the previous waypoint (the spline closes by itself)",
+                              "distinct consecutive points")
+            if abs(wps[i][2] - wps[0][2]) > 1e-9:
+                items[i].fail(f"z = {_fmt(wps[i][2])} m differs from the first waypoint's",
+                              "points in one horizontal (xy) plane")
     plane = f.get("plane", _Choice(("xy",), "plane"), "xy")
     start = f.get("start", _VEC3, None)
     if start is not None:
-        off = _off_curve(shape, kw, np.array(start))
-        if off > 1e-6:
-            f.sub("start").fail(f"is {off * 1e3:.3g} mm off the {shape.replace('_', ' ')}", "a point on the curve")
+        start, kw = _check_start(f.sub("start"), shape, kw, start)
     return ClosedCurve(
         shape=shape, duration=duration, dwell=dwell, start=start, plane=plane,
-        direction=f.get("direction", _Choice(("ccw", "cw"), "direction"), "ccw"),
         tool_pitch=f.get("tool_pitch", _Num(unit="rad"), -math.pi / 2),
         elbow=f.get("elbow", _Choice(("up", "down"), "elbow"), "up"),
         timing=f.get("timing", _Choice(("quintic",), "timing"), "quintic"), **kw)
 
 
-def _off_curve(shape: str, kw: dict, p: np.ndarray) -> float:
-    """Distance of p from the curve (0 where it cannot be told cheaply: figure_eight)."""
+def _check_start(at: _At, shape: str, kw: dict, start: tuple) -> tuple[tuple, dict]:
+    """The start must be a point the curve starts from (trajectory.py's parameterisations): any
+    point of a circle or ellipse, a waypoint of a spline (the list is rotated to begin there), the
+    fixed start of the other shapes."""
+    p = np.array(start)
     if shape == "spline":
-        return float(min(np.linalg.norm(p - np.array(w)) for w in kw["waypoints"]))
+        d = [float(np.linalg.norm(p - np.array(w))) for w in kw["waypoints"]]
+        k = int(np.argmin(d))
+        if d[k] > 1e-9:
+            at.fail(f"is {d[k] * 1e3:.3g} mm from the nearest waypoint", "one of the waypoints")
+        kw = {**kw, "waypoints": kw["waypoints"][k:] + kw["waypoints"][:k]}
+        return tuple(kw["waypoints"][0]), kw
     c = np.array(kw["center"])
-    dz = abs(p[2] - c[2])
-    x, y = p[0] - c[0], p[1] - c[1]
-    if shape == "circle":
-        return float(math.hypot(abs(math.hypot(x, y) - kw["radius"]), dz))
-    if shape == "ellipse":
-        a, b = kw["semi_axes"]
-        # Distance to an ellipse has no closed form; the scaled radial residual is exact on the curve.
-        r = math.hypot(x / a, y / b)
-        return float(math.hypot(abs(r - 1.0) * min(a, b), dz))
-    if shape == "rounded_rectangle":
-        (sx, sy), rc = kw["size"], kw["corner_radius"]
-        qx, qy = abs(x) - (sx / 2 - rc), abs(y) - (sy / 2 - rc)
-        outside = math.hypot(max(qx, 0.0), max(qy, 0.0))
-        sd = outside + min(max(qx, qy), 0.0) - rc   # signed distance of a rounded box
-        return float(math.hypot(sd, dz))
-    return dz
+    x, y, dz = p[0] - c[0], p[1] - c[1], abs(p[2] - c[2])
+    if shape in ("circle", "ellipse"):
+        a, b = kw["semi_axes"] if shape == "ellipse" else (kw["radius"],) * 2
+        # The scaled radial residual: exact on the curve, within a factor a/b of the distance off it.
+        off = math.hypot(abs(math.hypot(x / a, y / b) - 1.0) * min(a, b), dz)
+        if off > 1e-6:
+            at.fail(f"is {off * 1e3:.3g} mm off the {shape}", f"a point on the {shape}")
+        return start, kw
+    fixed = c + (np.array([-kw["size"][0] / 2, 0.0, 0.0]) if shape == "rounded_rectangle" else 0.0)
+    off = float(np.linalg.norm(p - fixed))
+    if off > 1e-6:
+        where = "the middle of its -x edge" if shape == "rounded_rectangle" else "its centre crossing"
+        at.fail(f"is {off * 1e3:.3g} mm from where a {shape} starts ({where})",
+                f"[{', '.join(_fmt(float(v)) for v in fixed)}] or no start")
+    return start, kw
 
 
 def _read_gain_map(at: _At, n: int) -> dict[str, float]:

@@ -12,10 +12,10 @@ robot:
     - [1.0, 0.0, 0.0, 0.0]
     - [1.0, 0.0, 0.0, 0.0]
   # ASSUMPTION: uniform slender rods (com mid-link, at x = -0.5 m in the distal frame),
-  # I = m l^2 / 12 about the com across the rod, a nominal 1e-4 along it.
+  # I = m l^2 / 12 about the com across the rod, 0 along it (as robot.two_link_arm()).
   links:
-    - {mass: 1.0, com: [-0.5, 0.0, 0.0], inertia: [1.0e-4, 0.083333, 0.083333, 0, 0, 0]}
-    - {mass: 1.0, com: [-0.5, 0.0, 0.0], inertia: [1.0e-4, 0.083333, 0.083333, 0, 0, 0]}
+    - {mass: 1.0, com: [-0.5, 0.0, 0.0], inertia: [0, 1/12, 1/12, 0, 0, 0]}
+    - {mass: 1.0, com: [-0.5, 0.0, 0.0], inertia: [0, 1/12, 1/12, 0, 0, 0]}
   gravity: [0.0, -9.81, 0.0]
   tool_point: [0.0, 0.0, 0.0]
   tau_max: [1.0e3, 1.0e3]     # large: the paper's case has no saturation

@@ -15,14 +15,23 @@ dh:
 # com: link 1 is 0.15 m up the column = 0.10 m below the frame-1 origin (at z = 0.25); frame 1's
 # y axis points up (alpha1 = pi/2 maps y1 onto z0), so that is (0, -0.10, 0). Links 2-4: c m along
 # the link from its joint is x = c - a_i in the distal frame.
-# Inertias: ASSUMPTION, no source gives them. Each link is taken as a uniform box about its com
-# (link 1: 0.05 x 0.05 x 0.25 m, long axis y1; links 2-3: 0.04 x 0.04 cross-section; link 4: 0.03),
-# I = m (b^2 + c^2) / 12. Joint 1 sees link 1's Iyy; they are small beside the motor inertias.
+# Inertias: ASSUMPTION, no source gives them. Each link is a uniform box about its com,
+# I = m (b^2 + c^2) / 12: link 1 a 0.05 x 0.25 x 0.05 m column along y1, links 2-3 0.15 x 0.04 x
+# 0.04 m bars along x, link 4 a 0.05 x 0.02 x 0.02 m bar (the same as robot.paper_4dof_arm()).
+# They are small beside the motor inertias.
 links:
-  - {mass: 0.45, com: [0.0, -0.10, 0.0],  inertia: [2.44e-3, 1.9e-4, 2.44e-3, 0, 0, 0]}
-  - {mass: 0.30, com: [-0.075, 0.0, 0.0], inertia: [8.0e-5, 6.0e-4, 6.0e-4, 0, 0, 0]}
-  - {mass: 0.50, com: [-0.060, 0.0, 0.0], inertia: [1.33e-4, 1.0e-3, 1.0e-3, 0, 0, 0]}
-  - {mass: 0.10, com: [-0.020, 0.0, 0.0], inertia: [1.5e-5, 2.8e-5, 2.8e-5, 0, 0, 0]}
+  - mass: 0.45
+    com: [0.0, -0.10, 0.0]
+    inertia: ["0.45*(0.25**2 + 0.05**2)/12", "0.45*(0.05**2 + 0.05**2)/12", "0.45*(0.05**2 + 0.25**2)/12", 0, 0, 0]
+  - mass: 0.30
+    com: [-0.075, 0.0, 0.0]
+    inertia: ["0.30*(0.04**2 + 0.04**2)/12", "0.30*(0.15**2 + 0.04**2)/12", "0.30*(0.15**2 + 0.04**2)/12", 0, 0, 0]
+  - mass: 0.50
+    com: [-0.060, 0.0, 0.0]
+    inertia: ["0.50*(0.04**2 + 0.04**2)/12", "0.50*(0.15**2 + 0.04**2)/12", "0.50*(0.15**2 + 0.04**2)/12", 0, 0, 0]
+  - mass: 0.10
+    com: [-0.020, 0.0, 0.0]
+    inertia: ["0.10*(0.02**2 + 0.02**2)/12", "0.10*(0.05**2 + 0.02**2)/12", "0.10*(0.05**2 + 0.02**2)/12", 0, 0, 0]
 
 gravity: [0.0, 0.0, -9.81]
 tool_point: [0.0, 0.0, 0.0]     # the tip of link 4
@@ -39,8 +48,9 @@ motor_coulomb: [0.05, 0.05, 0.05, 0.05]       # N m
 coulomb_velocity: 0.01                        # rad/s
 link_viscous: [0.0, 0.0, 0.0, 0.0]
 link_coulomb: [0.0, 0.0, 0.0, 0.0]
+# About +/-150 deg of servo travel, as robot.paper_4dof_arm() has it.
 joint_limits:
-  - [-pi, pi]
-  - [-pi, pi]
-  - [-pi, pi]
-  - [-pi, pi]
+  - [-2.6, 2.6]
+  - [-2.6, 2.6]
+  - [-2.6, 2.6]
+  - [-2.6, 2.6]
