@@ -1,0 +1,292 @@
+"""The assembly-cycle service: per cycle, reference -> co-simulation -> figures -> log -> learning.
+
+One `AssemblyRun` holds the two FMU instances for a scenario. The controller keeps
+its internal states from one cycle to the next, as on a running line; the plant
+starts every cycle from the same initial state (a saved FMU state), at rest on
+the start pose. Before cycle 1 the arm holds the start pose for `cosim.hold`
+seconds so the controller's adaptive states are warm.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Callable, Iterator
+
+import numpy as np
+
+from . import __version__
+from .cosim import CoSimulation, CosimError, FMUInstance
+from .disturbances import contact_force_profile, cycle_push_magnitudes
+from .fmu_parameters import controller_parameters, plant_parameters
+from .fmus import build_fmu
+from .metrics import CycleFigures, cycle_figures
+from .record import CycleRecord
+from .robot import ArmModel, inverse_dynamics, point_jacobian
+from .scenario import ClosedCurve, JointTrajectory, Scenario
+from .trajectory import (JointOffset, JointReference, TrajectoryError, cartesian_reference,
+                         joint_expression_reference, make_curve, periodic_derivatives)
+from .uncertainty import perturbed_arm
+
+
+@dataclass
+class CycleResult:
+    """One finished (or stopped) cycle."""
+
+    figures: CycleFigures
+    record: CycleRecord
+    log_path: Path | None
+    seconds: dict[str, float]            # wall time: cosim, learning, logging
+    error: str | None = None             # why the cycle stopped early
+
+
+@dataclass
+class RunTimes:
+    setup: float = 0.0
+    hold: float = 0.0
+    cosim: float = 0.0
+    learning: float = 0.0
+    logging: float = 0.0
+
+
+def build_reference(scenario: Scenario, arm: ArmModel) -> JointReference:
+    """The scenario's joint path q_c for one cycle (no pre-deflection)."""
+    traj, h = scenario.trajectory, scenario.cosim.step
+    try:
+        if isinstance(traj, JointTrajectory):
+            return joint_expression_reference(traj.q, traj.dq, traj.ddq, traj.duration, h, arm=arm)
+        assert isinstance(traj, ClosedCurve)
+        curve = make_curve(traj.shape, **_curve_parameters(traj))
+        return cartesian_reference(arm, curve, traj.duration, traj.dwell, h,
+                                   pitch=traj.tool_pitch_down, elbow=traj.elbow)
+    except TrajectoryError as e:
+        raise scenario.error("trajectory", str(e), "a curve the arm reaches within its joint limits") from None
+
+
+def _curve_parameters(c: ClosedCurve) -> dict:
+    ccw = c.direction == "ccw"
+    if c.shape == "ellipse":
+        p = {"centre": c.center, "semi_axes": c.semi_axes, "ccw": ccw}
+    elif c.shape == "circle":
+        p = {"centre": c.center, "radius": c.radius, "ccw": ccw}
+    elif c.shape == "rounded_rectangle":
+        p = {"centre": c.center, "size": c.size, "corner_radius": c.corner_radius, "ccw": ccw}
+    elif c.shape == "figure_eight":
+        p = {"centre": c.center, "size": c.semi_axes, "ccw": ccw}
+    else:
+        p = {"waypoints": c.waypoints}
+    if c.start is not None and c.shape in ("ellipse", "circle"):
+        d = np.asarray(c.start, float) - np.asarray(c.center, float)
+        axes = c.semi_axes if c.shape == "ellipse" else (c.radius, c.radius)
+        p["start_angle"] = float(np.arctan2(d[1] / axes[1], d[0] / axes[0]))
+    return p
+
+
+def gravity_predeflection(arm: ArmModel, ref: JointReference) -> JointOffset:
+    """Motor-side offset so the unpushed arm does not sag: K^-1 tau_link0(q_c, q_c', q_c'').
+
+    Zero for a rigid arm. Derivatives are taken on the periodic cycle."""
+    if arm.rigid:
+        return JointOffset.zeros(*ref.q.shape)
+    offset = inverse_dynamics(arm, ref.q, ref.dq, ref.ddq) / arm.stiffness
+    d1, d2 = periodic_derivatives(offset, ref.step)
+    return JointOffset(offset, d1, d2)
+
+
+class AssemblyRun:
+    """The cycles of one scenario run, with their logs under `run_dir`."""
+
+    def __init__(self, scenario: Scenario, run_dir: Path | None = None, log: bool = True):
+        t0 = time.perf_counter()
+        self.scenario = scenario
+        self.times = RunTimes()
+        s = scenario
+        self.nominal = s.robot
+        self.true_arm = perturbed_arm(s.robot, s.uncertainty.inertial, s.uncertainty.seed)
+        self.step = s.cosim.step
+        self.reference = build_reference(s, self.nominal)
+        self.predeflection = gravity_predeflection(self.nominal, self.reference)
+        n, N = self.nominal.ndof, len(self.reference.t)
+        self.ndof, self.steps = n, N
+        q0 = (np.asarray(s.trajectory.initial_q, float) if isinstance(s.trajectory, JointTrajectory)
+              else self.reference.q[0])
+        self.jacobians = point_jacobian(self.nominal, self.reference.q)
+        # The curve is back at its start after `duration`; the dwell follows.
+        closes = s.trajectory.duration if isinstance(s.trajectory, ClosedCurve) else s.period
+        self.closure_row = int(round(closes / self.step))
+        contact = s.disturbances.contact
+        iterations = s.cycle.iterations
+        if contact is not None:
+            self.pushes = cycle_push_magnitudes(contact.magnitude, contact.variation, iterations,
+                                                contact.seed)
+            self.force_shape = contact_force_profile(self.reference.t, 1.0, contact.direction,
+                                                     contact.ramp_on, contact.ramp_off)
+        else:
+            self.pushes = np.zeros(iterations)
+            self.force_shape = np.zeros((N, 3))
+
+        self.fmus = {k: build_fmu(k, n) for k in ("plant", "controller")}
+        self.plant = FMUInstance(self.fmus["plant"], "plant")
+        self.controller = FMUInstance(self.fmus["controller"], "controller")
+        d = s.disturbances
+        te = d.torque_error
+        self.plant.set_parameters(plant_parameters(
+            self.true_arm, q0, substeps=s.cosim.substeps,
+            torque_error_amplitude=te.amplitude, torque_error_shape=te.shape_code,
+            torque_error_period=te.period, torque_error_width=te.width,
+            torque_noise=d.torque_noise, noise_seed=d.noise_seed, encoder_counts=d.encoder_counts,
+            contact_link=contact.link if contact else None,
+            contact_point=np.asarray(contact.point) if contact else None))
+        gains = dict(s.controller.gains)
+        if s.controller.law == "mpc":
+            from .mpc import mpc_gains
+            m = s.controller.mpc
+            kp, kd = mpc_gains(self.step, m.horizon, m.q_weight, m.qd_weight, m.r_weight)
+            gains.update({"mpc_kp": np.full(n, kp), "mpc_kd": np.full(n, kd)})
+        self.controller.set_parameters(controller_parameters(self.nominal, s.controller.law_code, gains))
+        self.sim = CoSimulation(self.controller, self.plant, self.step, s.cosim.coupling)
+        self.sim.initialize()
+        self.plant_block, self.ctrl_block = self.sim.allocate(N)
+        self.log_enabled = log and s.logging.enabled
+        self.run_dir = run_dir
+        self.log_time_origin_ns = 0
+        self.times.setup = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ pieces
+
+    def hold(self) -> None:
+        """Hold the start pose for cosim.hold seconds (controller warm-up); the plant is
+        restored to its initial state afterwards."""
+        steps = int(round(self.scenario.cosim.hold / self.step))
+        if steps == 0:
+            return
+        t0 = time.perf_counter()
+        q_start = self.reference.q[0] + self.predeflection.q[0]
+        ref = np.zeros((steps, 3 * self.ndof))
+        ref[:, :self.ndof] = q_start
+        pb, cb = self.sim.allocate(steps)
+        self.sim.run(ref, np.zeros((steps, 3)), pb, cb)
+        self.times.hold = time.perf_counter() - t0
+
+    def reference_block(self, correction: JointOffset) -> tuple[JointReference, np.ndarray]:
+        ref = self.reference.offset_by(self.predeflection).offset_by(correction)
+        return ref, np.hstack([ref.q, ref.dq, ref.ddq])
+
+    def record(self, ref: JointReference, force: np.ndarray, steps_done: int) -> CycleRecord:
+        """The cycle's signals: rows 0..steps_done, the last the state at the end."""
+        rows = steps_done + 1
+        rec = CycleRecord.allocate(rows, self.ndof)
+        pb, cb = self.plant_block[:rows], self.ctrl_block
+        pc, cc = self.sim.plant_columns, self.sim.controller_columns
+        idx = np.minimum(np.arange(rows), max(steps_done - 1, 0))  # controller rows, last held
+        ref_idx = np.arange(rows) % self.steps                     # periodic: row N is row 0
+        rec.t[:] = np.arange(rows) * self.step
+        for name in ("q", "dq", "q_link", "dq_link", "tau_applied", "tool"):
+            getattr(rec, name)[:] = pb[:, pc[name]]
+        rec.saturated[:] = pb[:, pc["saturated"]] > 0.5
+        rec.energy[:] = pb[:, pc["energy"]][:, 0]
+        for name in ("tau", "sigma", "gain", "fuzzy", "disturbance"):
+            getattr(rec, name)[:] = cb[idx, cc[name]] if steps_done else 0.0
+        rec.q_ref[:], rec.dq_ref[:], rec.ddq_ref[:] = ref.q[ref_idx], ref.dq[ref_idx], ref.ddq[ref_idx]
+        rec.tool_ref[:] = ref.x[ref_idx]
+        rec.F_contact[:] = force[ref_idx]
+        rec.steps_done = rows
+        return rec
+
+    def figures(self, cycle: int, rec: CycleRecord, correction: JointOffset, push: float,
+                completed: bool) -> CycleFigures:
+        k = rec.steps_done - 1  # control steps
+        return cycle_figures(cycle, rec.tool, rec.tool_ref, rec.q[:k], rec.q_ref[:k],
+                             self.jacobians[:k], rec.tau[:k], rec.saturated[:k], correction.q,
+                             self.step, push, min(self.closure_row, k), completed)
+
+    # ------------------------------------------------------------------ the run
+
+    def cycles(self, learner=None) -> Iterator[CycleResult]:
+        """Run the scenario's cycles one by one, yielding each as it finishes.
+
+        `learner` (cycle_runner.learning) turns a finished cycle into the next
+        cycle's correction; None runs every cycle uncorrected."""
+        self.hold()
+        correction = JointOffset.zeros(self.steps, self.ndof)
+        for i in range(self.scenario.cycle.iterations):
+            cycle = i + 1
+            seconds = {}
+            t0 = time.perf_counter()
+            ref, block = self.reference_block(correction)
+            force = self.force_shape * self.pushes[i]
+            error = None
+            try:
+                steps_done = self.sim.run(block, force, self.plant_block, self.ctrl_block)
+            except CosimError as e:
+                steps_done, error = e.steps_done, str(e)
+            seconds["cosim"] = time.perf_counter() - t0
+            self.times.cosim += seconds["cosim"]
+            rec = self.record(ref, force, steps_done)
+            figures = self.figures(cycle, rec, correction, self.pushes[i], error is None)
+            log_path = self.write_log(cycle, rec, figures, seconds)
+            result = CycleResult(figures, rec, log_path, seconds, error)
+            if error is None and learner is not None and cycle < self.scenario.cycle.iterations:
+                t1 = time.perf_counter()
+                correction = learner.update(self, rec, correction)
+                seconds["learning"] = time.perf_counter() - t1
+                self.times.learning += seconds["learning"]
+            yield result
+            if error is not None:
+                return
+
+    def write_log(self, cycle: int, rec: CycleRecord, figures: CycleFigures,
+                  seconds: dict) -> Path | None:
+        if not self.log_enabled or self.run_dir is None:
+            return None
+        from .logbook import write_cycle_file
+        t0 = time.perf_counter()
+        path = self.run_dir / f"cycle-{cycle:02d}.mcap"
+        write_cycle_file(path, rec, self.nominal, cycle, self.log_time_origin_ns,
+                         metadata=self.metadata(cycle, figures), attachments=self.attachments(),
+                         scene_rate_hz=self.scenario.logging.rate_3d)
+        seconds["logging"] = time.perf_counter() - t0
+        self.times.logging += seconds["logging"]
+        return path
+
+    def metadata(self, cycle: int, figures: CycleFigures) -> dict[str, dict[str, str]]:
+        s = self.scenario
+        return {
+            "scenario": {"name": s.name, "file": str(s.path), "law": s.controller.law,
+                         "learning": s.cycle.learning, "iterations": str(s.cycle.iterations),
+                         "step": repr(self.step), "coupling": s.cosim.coupling},
+            "seeds": {k: str(v) for k, v in s.seeds.items()},
+            "fmus": {f"{k}_guid": b.guid for k, b in self.fmus.items()}
+                    | {f"{k}_file": b.path.name for k, b in self.fmus.items()},
+            "versions": {"cycle_runner": __version__, **_package_versions()},
+            "figures": {k: repr(v) for k, v in figures.as_dict().items()},
+        }
+
+    def attachments(self) -> list[tuple[str, bytes, str]]:
+        return [(src.path.name, src.text.encode(), "application/yaml") for src in self.scenario.sources]
+
+    def free(self) -> None:
+        self.sim.free()
+
+
+def _package_versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+    out = {}
+    for pkg in ("fmpy", "mcap", "numpy", "scipy"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "unknown"
+    return out
+
+
+def new_run_dir(scenario: Scenario, out: Path | None) -> Path:
+    """logs/<scenario>/<run-id>/, the run id a UTC timestamp (unique per process)."""
+    base = Path(out) if out is not None else Path(scenario.logging.dir)
+    run_id = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ") + f"-{os.getpid()}"
+    path = base / scenario.name / run_id
+    path.mkdir(parents=True, exist_ok=False)
+    return path

@@ -1,0 +1,100 @@
+"""Figures of one cycle and of a run. Pure functions of recorded arrays.
+
+Units: errors in rad (joints) and m (tool), times in s, torques in N m.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+def rms(x: np.ndarray, axis=None) -> np.ndarray:
+    """sqrt(mean(x^2)) over `axis`."""
+    return np.sqrt(np.mean(np.square(x), axis=axis))
+
+
+def total_variation(u: np.ndarray) -> float:
+    """Chattering measure: sum_k sum_i |u_i(k+1) - u_i(k)|, u (N, n) -> N m."""
+    return float(np.abs(np.diff(u, axis=0)).sum())
+
+
+def settling_time(t: np.ndarray, error: np.ndarray, threshold: float) -> float:
+    """First time after which every |e_i| stays below threshold; inf if it never does.
+
+    t (N,), error (N, n)."""
+    above = np.any(np.abs(error) >= threshold, axis=1)
+    if not above.any():
+        return float(t[0])
+    last = int(np.nonzero(above)[0][-1])
+    return float(t[last + 1]) if last + 1 < len(t) else float("inf")
+
+
+def tool_error(tool: np.ndarray, tool_ref: np.ndarray) -> np.ndarray:
+    """|x - x_ref| per sample, (N, 3) -> (N,) m."""
+    return np.linalg.norm(tool - tool_ref, axis=1)
+
+
+@dataclass(frozen=True)
+class JointFigures:
+    """Figures of a joint-space tracking run (the paper's 2-link comparison)."""
+
+    rms_error: float            # rad, RMS over joints and time of q - q_d
+    max_error: float            # rad
+    settling_time: float        # s, until every |e_i| < threshold for good
+    torque_variation: float     # N m, total variation of tau
+    saturation_time: float      # s with any joint saturated
+    rms_torque: float           # N m
+
+
+def joint_figures(t: np.ndarray, q: np.ndarray, q_ref: np.ndarray, tau: np.ndarray,
+                  saturated: np.ndarray, step: float, threshold: float = 1e-3) -> JointFigures:
+    e = q - q_ref
+    return JointFigures(
+        rms_error=float(rms(e)), max_error=float(np.abs(e).max()),
+        settling_time=settling_time(t, e, threshold), torque_variation=total_variation(tau),
+        saturation_time=float(np.any(saturated > 0.5, axis=1).sum() * step),
+        rms_torque=float(rms(tau)))
+
+
+@dataclass(frozen=True)
+class CycleFigures:
+    """Figures of one assembly cycle (DESIGN section 5)."""
+
+    cycle: int
+    tool_rms: float             # m, RMS of |x - x_ref|
+    tool_max: float             # m
+    closure_gap: float          # m, |x(T) - x(0)|, T the time the curve closes
+    closure_to_reference: float  # m, |x(T) - x_ref(0)|
+    joint_rms: float            # rad, RMS of the encoder-side error q_m - q_ref
+    encoder_error_at_tool: float  # m, RMS of |J (q_m - q_ref)|: what the encoders see, at the tool
+    torque_rms: float           # N m
+    torque_variation: float     # N m
+    saturation_time: float      # s
+    correction_rms: float       # rad, RMS of the learning correction applied in this cycle
+    push: float                 # N, the push magnitude of this cycle (0 without contact)
+    completed: bool = True
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def cycle_figures(cycle: int, tool: np.ndarray, tool_ref: np.ndarray, q: np.ndarray,
+                  q_ref: np.ndarray, jacobians: np.ndarray, tau: np.ndarray, saturated: np.ndarray,
+                  correction: np.ndarray, step: float, push: float, closure_row: int,
+                  completed: bool = True) -> CycleFigures:
+    """tool, tool_ref (N+1, 3) with row N the end of the cycle; q, q_ref (N, n);
+    jacobians (N, 3, n) tool Jacobians along the reference; tau, saturated (N, n);
+    closure_row the row where the curve is back at its start (before any dwell)."""
+    err = tool_error(tool, tool_ref)
+    e = q - q_ref
+    at_tool = np.linalg.norm(np.einsum("kij,kj->ki", jacobians, e), axis=1)
+    return CycleFigures(
+        cycle=cycle, tool_rms=float(rms(err)), tool_max=float(err.max()),
+        closure_gap=float(np.linalg.norm(tool[closure_row] - tool[0])),
+        closure_to_reference=float(np.linalg.norm(tool[closure_row] - tool_ref[0])),
+        joint_rms=float(rms(e)), encoder_error_at_tool=float(rms(at_tool)),
+        torque_rms=float(rms(tau)), torque_variation=total_variation(tau),
+        saturation_time=float(np.any(saturated > 0.5, axis=1).sum() * step),
+        correction_rms=float(rms(correction)) if correction.size else 0.0,
+        push=float(push), completed=completed)

@@ -1,0 +1,89 @@
+"""The run summary: summary.json, summary.csv and summary.png beside the cycle logs."""
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import fields
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .metrics import CycleFigures
+
+CSV_COLUMNS = tuple(f.name for f in fields(CycleFigures))
+
+
+def write_summary(run_dir: Path, scenario_name: str, figures: Sequence[CycleFigures],
+                  extra: dict) -> tuple[Path, Path]:
+    """summary.json (figures per cycle plus `extra`) and summary.csv (one row per cycle)."""
+    rows = [f.as_dict() for f in figures]
+    json_path, csv_path = run_dir / "summary.json", run_dir / "summary.csv"
+    doc = {"scenario": scenario_name, "cycles": rows, **extra}
+    tmp = json_path.with_suffix(".json.part")
+    tmp.write_text(json.dumps(doc, indent=2, default=_jsonable))
+    tmp.replace(json_path)
+    tmp = csv_path.with_suffix(".csv.part")
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    tmp.replace(csv_path)
+    return json_path, csv_path
+
+
+def _jsonable(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, Path):
+        return str(x)
+    raise TypeError(type(x).__name__)
+
+
+def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndarray,
+                 first_path: np.ndarray, last_path: np.ndarray, title: str) -> Path:
+    """Tool RMS error and closure gap per cycle, and the traced tool path of the first
+    and last cycle over the reference (top view, mm)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cycles = [f.cycle for f in figures]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    ax = axes[0]
+    ax.plot(cycles, [f.tool_rms * 1e3 for f in figures], "o-", label="tool RMS error")
+    ax.plot(cycles, [f.tool_max * 1e3 for f in figures], "s--", alpha=0.6, label="tool max error")
+    ax.set_xlabel("cycle")
+    ax.set_ylabel("mm")
+    ax.set_yscale("log")
+    ax.set_title("tool error per cycle")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    ax = axes[1]
+    ax.plot(cycles, [f.closure_gap * 1e3 for f in figures], "o-", label="|x(T) - x(0)|")
+    ax.plot(cycles, [f.closure_to_reference * 1e3 for f in figures], "s--", label="|x(T) - x_ref(0)|")
+    ax.set_xlabel("cycle")
+    ax.set_ylabel("mm")
+    ax.set_yscale("log")
+    ax.set_title("closure gap per cycle")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    ax = axes[2]
+    ax.plot(reference[:, 0] * 1e3, reference[:, 1] * 1e3, "k-", lw=1, label="reference")
+    ax.plot(first_path[:, 0] * 1e3, first_path[:, 1] * 1e3, "-", lw=1, label=f"cycle {cycles[0]}")
+    ax.plot(last_path[:, 0] * 1e3, last_path[:, 1] * 1e3, "-", lw=1, label=f"cycle {cycles[-1]}")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title("tool path, top view")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.suptitle(title)
+    fig.tight_layout()
+    tmp = path.with_name(path.name + ".part")
+    fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    tmp.replace(path)
+    return path
