@@ -421,8 +421,10 @@ def _clip(s: str, n: int = 40) -> str:
 
 
 def _suggest(word: str, options: Sequence[str]) -> str:
-    close = difflib.get_close_matches(str(word), list(options), n=1, cutoff=0.6)
-    return f" (did you mean '{close[0]}'?)" if close else ""
+    # Case-insensitive: "stiffness+ILC" means stiffness+ilc, not stiffness.
+    lower = {str(o).lower(): str(o) for o in options}
+    close = difflib.get_close_matches(str(word).lower(), list(lower), n=1, cutoff=0.6)
+    return f" (did you mean '{lower[close[0]]}'?)" if close else ""
 
 
 def _fmt(x: float) -> str:
@@ -466,7 +468,9 @@ class _Num(_Spec):
             try:
                 v = _constant_expression(v)
             except (ValueError, ArithmeticError) as exc:
-                at.fail(f"expected a number, got {_kind(at.value)} ({exc})", self.desc)
+                # Explain the expression only when it looks like one ("pi/3*"), not for "heavy".
+                why = f" ({exc})" if re.search(r"[0-9+\-*/()]|\bpi\b", at.value) else ""
+                at.fail(f"expected a number, got {_kind(at.value)}{why}", self.desc)
         x = float(v)
         if not math.isfinite(x):
             at.fail(f"{x} is not finite", self.desc)
@@ -923,6 +927,8 @@ def _read_joint_trajectory(at: _At, n: int, step: float) -> JointTrajectory:
             if isinstance(e, bool) or not isinstance(e, (str, int, float)):
                 a.fail(f"expected an expression, got {_kind(e)}", expr_desc)
             e = str(e)
+            if "^" in e:  # numpy would call it bitwise_xor; say what was meant
+                a.fail(f"{key}[{len(exprs[key]) + 1}] {_clip(e)!r}: use ** for powers, not ^", expr_desc)
             fn = functools.partial(evaluate_expression, e, what=f"{key}[{len(exprs[key]) + 1}]")
             try:
                 fn(t)
