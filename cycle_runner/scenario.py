@@ -628,7 +628,7 @@ def _section(parent: _Fields, key: str) -> _At:
 
 
 # ----------------------------------------------------------------------------------------------
-# Expressions: numbers such as "-pi/2", and joint references in t
+# Numbers written as expressions, such as "-pi/2" (joint references in t go to trajectory.py)
 
 
 _FUNCS: dict[str, Callable] = {
