@@ -25,10 +25,12 @@ from .fmu_parameters import controller_parameters, plant_parameters
 from .fmus import build_fmu
 from .metrics import CycleFigures, cycle_figures
 from .record import CycleRecord
-from .robot import ArmModel, inverse_dynamics, point_jacobian
+from .learning import CycleObservation, Learner, make_learner
+from .robot import ArmModel, point_jacobian
 from .scenario import ClosedCurve, JointTrajectory, Scenario
+from .stiffness import predeflected_reference
 from .trajectory import (JointOffset, JointReference, TrajectoryError, cartesian_reference,
-                         joint_expression_reference, make_curve, periodic_derivatives)
+                         joint_expression_reference, make_curve)
 from .uncertainty import perturbed_arm
 
 
@@ -85,17 +87,6 @@ def _curve_parameters(c: ClosedCurve) -> dict:
     return p
 
 
-def gravity_predeflection(arm: ArmModel, ref: JointReference) -> JointOffset:
-    """Motor-side offset so the unpushed arm does not sag: K^-1 tau_link0(q_c, q_c', q_c'').
-
-    Zero for a rigid arm. Derivatives are taken on the periodic cycle."""
-    if arm.rigid:
-        return JointOffset.zeros(*ref.q.shape)
-    offset = inverse_dynamics(arm, ref.q, ref.dq, ref.ddq) / arm.stiffness
-    d1, d2 = periodic_derivatives(offset, ref.step)
-    return JointOffset(offset, d1, d2)
-
-
 class AssemblyRun:
     """The cycles of one scenario run, with their logs under `run_dir`."""
 
@@ -107,15 +98,18 @@ class AssemblyRun:
         self.nominal = s.robot
         self.true_arm = perturbed_arm(s.robot, s.uncertainty.inertial, s.uncertainty.seed)
         self.step = s.cosim.step
+        # q_c puts the tool on the curve; the motor reference is pre-deflected for the
+        # nominal link load so that an unpushed arm does not sag (DESIGN 5).
         self.reference = build_reference(s, self.nominal)
-        self.predeflection = gravity_predeflection(self.nominal, self.reference)
+        self.closed = isinstance(s.trajectory, ClosedCurve)
+        self.predeflected = predeflected_reference(self.nominal, self.reference, periodic=self.closed)
         n, N = self.nominal.ndof, len(self.reference.t)
         self.ndof, self.steps = n, N
         q0 = (np.asarray(s.trajectory.initial_q, float) if isinstance(s.trajectory, JointTrajectory)
               else self.reference.q[0])
         self.jacobians = point_jacobian(self.nominal, self.reference.q)
         # The curve is back at its start after `duration`; the dwell follows.
-        closes = s.trajectory.duration if isinstance(s.trajectory, ClosedCurve) else s.period
+        closes = s.trajectory.duration if self.closed else s.period
         self.closure_row = int(round(closes / self.step))
         contact = s.disturbances.contact
         iterations = s.cycle.iterations
@@ -150,6 +144,8 @@ class AssemblyRun:
         self.sim = CoSimulation(self.controller, self.plant, self.step, s.cosim.coupling)
         self.sim.initialize()
         self.plant_block, self.ctrl_block = self.sim.allocate(N)
+        self.learner = self._make_learner()
+        self.sensor_rng = np.random.default_rng(s.uncertainty.seed + 1000)
         self.log_enabled = log and s.logging.enabled
         self.run_dir = run_dir
         self.log_time_origin_ns = 0
@@ -164,7 +160,7 @@ class AssemblyRun:
         if steps == 0:
             return
         t0 = time.perf_counter()
-        q_start = self.reference.q[0] + self.predeflection.q[0]
+        q_start = self.predeflected.q[0]
         ref = np.zeros((steps, 3 * self.ndof))
         ref[:, :self.ndof] = q_start
         pb, cb = self.sim.allocate(steps)
@@ -172,7 +168,7 @@ class AssemblyRun:
         self.times.hold = time.perf_counter() - t0
 
     def reference_block(self, correction: JointOffset) -> tuple[JointReference, np.ndarray]:
-        ref = self.reference.offset_by(self.predeflection).offset_by(correction)
+        ref = self.predeflected.offset_by(correction)
         return ref, np.hstack([ref.q, ref.dq, ref.ddq])
 
     def record(self, ref: JointReference, force: np.ndarray, steps_done: int) -> CycleRecord:
@@ -205,11 +201,26 @@ class AssemblyRun:
 
     # ------------------------------------------------------------------ the run
 
-    def cycles(self, learner=None) -> Iterator[CycleResult]:
-        """Run the scenario's cycles one by one, yielding each as it finishes.
+    def _make_learner(self) -> Learner:
+        c = self.scenario.cycle
+        ilc = {"gain": c.ilc.gain, "lead": c.ilc.lead, "cutoff": c.ilc.q_cutoff}
+        params = {"none": {}, "stiffness": {}, "ilc": ilc, "stiffness+ilc": ilc}[c.learning]
+        return make_learner(c.learning, self.nominal, self.reference, **params)
 
-        `learner` (cycle_runner.learning) turns a finished cycle into the next
-        cycle's correction; None runs every cycle uncorrected."""
+    def observation(self, cycle: int, rec: CycleRecord, push: float) -> CycleObservation:
+        """What the learner may use: encoders, torque and the controller's estimate, and
+        the tool position sensor (the plant's true tool output plus the sensor's noise)."""
+        N = self.steps
+        tool = rec.tool[:N]
+        noise = self.scenario.cycle.tool_sensor_noise
+        if noise > 0:
+            tool = tool + self.sensor_rng.normal(0.0, noise, tool.shape)
+        return CycleObservation(rec.t[:N], rec.q_ref[:N], rec.q[:N], tool, rec.tool_ref[:N],
+                                rec.disturbance[:N], rec.tau[:N], push, cycle)
+
+    def cycles(self) -> Iterator[CycleResult]:
+        """Run the scenario's cycles one by one, yielding each as it finishes; between
+        cycles the learner turns the finished cycle into the next one's correction."""
         self.hold()
         correction = JointOffset.zeros(self.steps, self.ndof)
         for i in range(self.scenario.cycle.iterations):
@@ -229,9 +240,10 @@ class AssemblyRun:
             figures = self.figures(cycle, rec, correction, self.pushes[i], error is None)
             log_path = self.write_log(cycle, rec, figures, seconds)
             result = CycleResult(figures, rec, log_path, seconds, error)
-            if error is None and learner is not None and cycle < self.scenario.cycle.iterations:
+            if error is None and cycle < self.scenario.cycle.iterations:
                 t1 = time.perf_counter()
-                correction = learner.update(self, rec, correction)
+                u = self.learner.update(self.observation(cycle, rec, float(self.pushes[i])))
+                correction = Learner.offset(u, self.step)
                 seconds["learning"] = time.perf_counter() - t1
                 self.times.learning += seconds["learning"]
             yield result

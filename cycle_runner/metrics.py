@@ -98,3 +98,18 @@ def cycle_figures(cycle: int, tool: np.ndarray, tool_ref: np.ndarray, q: np.ndar
         saturation_time=float(np.any(saturated > 0.5, axis=1).sum() * step),
         correction_rms=float(rms(correction)) if correction.size else 0.0,
         push=float(push), completed=completed)
+
+
+def push_variation_floor(pushes: np.ndarray, first_tool_rms: float) -> np.ndarray:
+    """What between-cycle learning must leave from the per-cycle push variation alone.
+
+    A correction learned on cycle k-1 removes the deflection of push F_(k-1); cycle k is
+    pushed with F_k, so about |F_k - F_(k-1)| / F_k of the uncorrected error remains:
+        floor_k = |F_k - F_(k-1)| / F_k * e_1   (m),  k >= 2;  floor_1 = e_1.
+    pushes (K,) N -> (K,) m."""
+    p = np.asarray(pushes, float)
+    out = np.full(p.shape, float(first_tool_rms))
+    if p.size > 1:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[1:] = np.where(p[1:] > 0, np.abs(np.diff(p)) / p[1:], 0.0) * first_tool_rms
+    return out

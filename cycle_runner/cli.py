@@ -1,0 +1,301 @@
+"""Command line: `cycle-runner SCENARIO` runs it; `build` and `validate` serve integrators.
+
+Exit codes: 0 done, 1 a cycle stopped on an FMU error, 2 bad scenario or arguments,
+3 the FMUs could not be built, 130 interrupted.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from . import __version__
+from .variables import LAWS
+
+LEARNING_METHODS = ("none", "stiffness", "ilc", "stiffness+ilc")
+COMMANDS = ("run", "build", "validate")
+
+DESCRIPTION = """\
+Co-simulate a robot-arm trajectory controller FMU against an elastic-joint arm FMU,
+cycle after cycle, learning the assembly cycle between cycles.
+
+  cycle-runner scenarios/closed_curve.yaml          run the scenario (10 cycles by default)
+  cycle-runner scenarios/two_link.yaml --law all    compare the control laws on the paper's 2-link case
+  cycle-runner build --ndof 4 --out fmus/           export the two FMUs for another tool
+  cycle-runner validate scenarios/closed_curve.yaml check a scenario and its FMUs
+
+Every cycle is logged to logs/<scenario>/<run-id>/cycle-NN.mcap (open it in Foxglove with
+layouts/cycle-runner.foxglove-layout.json), with summary.json, summary.csv and summary.png.
+"""
+
+
+def _run_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="cycle-runner", description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Other commands: 'cycle-runner build --help', 'cycle-runner validate --help'. "
+               "Exit codes: 0 done, 1 an FMU error stopped a cycle, 2 bad scenario or arguments, "
+               "3 FMU build failed, 130 interrupted.")
+    p.add_argument("scenario", type=Path, help="scenario YAML file (see scenarios/)")
+    p.add_argument("--iterations", type=int, metavar="N", help="number of assembly cycles (scenario: cycle.iterations)")
+    p.add_argument("--learning", choices=LEARNING_METHODS,
+                   help="correction between cycles (scenario: cycle.learning)")
+    p.add_argument("--law", choices=(*LAWS, "all"),
+                   help="control law (scenario: controller.law); 'all' runs each law and compares them")
+    p.add_argument("--out", type=Path, metavar="DIR", help="log folder (scenario: logging.dir, default logs/)")
+    p.add_argument("--no-log", action="store_true", help="run without writing MCAP logs or a summary")
+    p.add_argument("--version", action="version", version=f"cycle-runner {__version__}")
+    return p
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="cycle-runner build",
+        description="Build the controller and plant FMUs (FMI 2.0 co-simulation, linux64 binary "
+                    "and sources) and, with --out, copy them to a folder for another tool.")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--ndof", type=int, default=None, help="number of joints (default: 4)")
+    g.add_argument("--scenario", type=Path, help="take the number of joints from this scenario")
+    p.add_argument("--out", type=Path, metavar="DIR", help="copy the .fmu files here")
+    return p
+
+
+def _validate_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="cycle-runner validate",
+        description="Check scenario files (every error as file:line: field) and run fmpy's "
+                    "validation on the FMUs they need, or on .fmu files given directly.")
+    p.add_argument("paths", type=Path, nargs="+", help="scenario .yaml or .fmu files")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        if argv and argv[0] == "build":
+            return cmd_build(_build_parser().parse_args(argv[1:]))
+        if argv and argv[0] == "validate":
+            return cmd_validate(_validate_parser().parse_args(argv[1:]))
+        if argv and argv[0] == "run":
+            argv = argv[1:]
+        return cmd_run(_run_parser().parse_args(argv))
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+def _load(path: Path):
+    from .scenario import ScenarioError, load_scenario
+    try:
+        return load_scenario(path)
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return None
+
+
+def cmd_build(args) -> int:
+    from .fmus import BuildError, build_fmu, export_fmus
+    ndof = args.ndof
+    if args.scenario is not None:
+        s = _load(args.scenario)
+        if s is None:
+            return 2
+        ndof = s.ndof
+    ndof = 4 if ndof is None else ndof
+    if ndof < 1:
+        print("error: --ndof must be at least 1", file=sys.stderr)
+        return 2
+    try:
+        paths = export_fmus(ndof, args.out) if args.out else [build_fmu(k, ndof).path for k in ("controller", "plant")]
+    except BuildError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 3
+    for p in paths:
+        print(p)
+    return 0
+
+
+def cmd_validate(args) -> int:
+    from .fmus import BuildError, build_fmu, validate
+    worst = 0
+    for path in args.paths:
+        fmu_paths = []
+        if path.suffix == ".fmu":
+            fmu_paths = [path]
+        else:
+            s = _load(path)
+            if s is None:
+                worst = max(worst, 2)
+                continue
+            print(f"{path}: scenario OK ({s.ndof} joints, law {s.controller.law}, "
+                  f"{s.cycle.iterations} cycles, learning {s.cycle.learning})")
+            try:
+                fmu_paths = [build_fmu(k, s.ndof).path for k in ("controller", "plant")]
+            except BuildError as e:
+                print(f"error: {e}", file=sys.stderr)
+                worst = max(worst, 3)
+                continue
+        for f in fmu_paths:
+            problems = validate(f)
+            print(f"{f}: " + ("fmpy validate: no problems" if not problems else f"{len(problems)} problems"))
+            for problem in problems:
+                print(f"  {problem}")
+            if problems:
+                worst = max(worst, 1)
+    return worst
+
+
+def cmd_run(args) -> int:
+    from .scenario import with_overrides
+    scenario = _load(args.scenario)
+    if scenario is None:
+        return 2
+    if args.iterations is not None and args.iterations < 1:
+        print("error: --iterations must be at least 1", file=sys.stderr)
+        return 2
+    laws = list(LAWS) if args.law == "all" else [args.law]
+    status = 0
+    rows = []
+    for law in laws:
+        s = with_overrides(scenario, iterations=args.iterations, learning=args.learning, law=law,
+                           out=args.out)
+        code, row = _run_one(s, log=not args.no_log, label=law if len(laws) > 1 else None)
+        status = max(status, code)
+        if row is not None:
+            rows.append(row)
+        if code in (2, 3, 130):
+            return code
+    if len(rows) > 1:
+        print()
+        _print_table(rows[0][0], [r[1] for r in rows], title="comparison of laws")
+    return status
+
+
+def _run_one(scenario, log: bool, label: str | None):
+    """Run one scenario; returns (exit code, (header, row) of its final figures)."""
+    from .cosim import CosimError
+    from .cycle import AssemblyRun, new_run_dir
+    from .fmus import BuildError
+    from .scenario import JointTrajectory, ScenarioError
+
+    tag = f"[{label}] " if label else ""
+    run_dir = new_run_dir(scenario, None) if log else None
+    try:
+        run = AssemblyRun(scenario, run_dir, log=log)
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2, None
+    except BuildError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 3, None
+    except CosimError as e:
+        print(f"error: initialising the FMUs failed: {e}", file=sys.stderr)
+        return 1, None
+    joint_case = isinstance(scenario.trajectory, JointTrajectory)
+    n_cycles = scenario.cycle.iterations
+    print(f"{tag}{scenario.name}: {scenario.ndof} joints, law {scenario.controller.law}, "
+          f"{n_cycles} cycle(s) of {scenario.period:g} s, learning {scenario.cycle.learning}"
+          + (f", logs in {run_dir}" if run_dir else ""), flush=True)
+    results = []
+    code = 0
+    started = time.perf_counter()
+    cycle_started = time.perf_counter()
+    current = 1
+    try:
+        for result in run.cycles():
+            results.append(result)
+            f = result.figures
+            took = time.perf_counter() - cycle_started
+            cycle_started = time.perf_counter()
+            if joint_case:
+                print(f"{tag}cycle {f.cycle}/{n_cycles}: joint RMS {f.joint_rms:.3e} rad, "
+                      f"{took:.1f} s", flush=True)
+            else:
+                print(f"{tag}cycle {f.cycle:2d}/{n_cycles}: tool RMS {f.tool_rms * 1e3:7.3f} mm, "
+                      f"closure gap {f.closure_gap * 1e3:6.3f} mm, push {f.push:5.2f} N, "
+                      f"{took:5.1f} s", flush=True)
+            current = f.cycle + 1
+            if result.error:
+                print(f"{tag}error: cycle {f.cycle} stopped: {result.error}", file=sys.stderr)
+                code = 1
+    except KeyboardInterrupt:
+        done = len(results)
+        where = f"; cycles 1-{done} are complete in {run_dir}" if (done and run_dir) else ""
+        print(f"\n{tag}interrupted during cycle {current}{where}", file=sys.stderr)
+        _finish(run, results, run_dir, scenario)
+        run.free()
+        return 130, None
+    _finish(run, results, run_dir, scenario)
+    run.free()
+    elapsed = time.perf_counter() - started
+    if not results:
+        return max(code, 1), None
+    if joint_case:
+        header, row = _joint_row(run, results[-1], label or scenario.controller.law)
+        if label is None:
+            _print_table(header, [row], title=f"{scenario.name}: figures")
+    else:
+        header = ("cycle", "tool RMS mm", "tool max mm", "gap mm", "gap to ref mm",
+                  "joint RMS mrad", "enc@tool mm", "TV tau", "sat s")
+        table = [(str(f.cycle), f"{f.tool_rms * 1e3:.3f}", f"{f.tool_max * 1e3:.3f}",
+                  f"{f.closure_gap * 1e3:.3f}", f"{f.closure_to_reference * 1e3:.3f}",
+                  f"{f.joint_rms * 1e3:.3f}", f"{f.encoder_error_at_tool * 1e3:.4f}",
+                  f"{f.torque_variation:.1f}", f"{f.saturation_time:.3f}")
+                 for f in (r.figures for r in results)]
+        _print_table(header, table, title=f"{scenario.name}: figures per cycle")
+        last = results[-1].figures
+        row = (label or scenario.controller.law, f"{last.tool_rms * 1e3:.3f}", f"{last.closure_gap * 1e3:.3f}")
+        header = ("law", "last tool RMS mm", "last gap mm")
+    t = run.times
+    print(f"{tag}wall time {elapsed:.1f} s: setup {t.setup:.1f}, hold {t.hold:.1f}, "
+          f"co-simulation {t.cosim:.1f}, learning {t.learning:.1f}, logging {t.logging:.1f}")
+    if run_dir:
+        print(f"{tag}run folder: {run_dir}")
+    return code, (header, row)
+
+
+def _joint_row(run, result, law: str):
+    from .metrics import joint_figures
+    rec = result.record
+    k = rec.steps_done - 1
+    jf = joint_figures(rec.t[:k], rec.q[:k], rec.q_ref[:k], rec.tau[:k], rec.saturated[:k], run.step)
+    header = ("law", "RMS e rad", "max e rad", "t(|e|<1e-3) s", "TV tau N m", "sat s")
+    return header, (law, f"{jf.rms_error:.4e}", f"{jf.max_error:.4e}", f"{jf.settling_time:.3f}",
+                    f"{jf.torque_variation:.1f}", f"{jf.saturation_time:.3f}")
+
+
+def _finish(run, results, run_dir, scenario) -> None:
+    """Write the run summary for the cycles that finished."""
+    if run_dir is None or not results:
+        return
+    from .metrics import push_variation_floor
+    from .summary import plot_summary, write_summary
+    figures = [r.figures for r in results]
+    extra = {"law": scenario.controller.law, "learning": scenario.cycle.learning,
+             "step": run.step, "pushes": run.pushes[:len(results)].tolist(),
+             "wall_time": vars(run.times), "stopped": next((r.error for r in results if r.error), None),
+             "logs": [str(r.log_path) if r.log_path else None for r in results]}
+    extra["push_variation_floor"] = push_variation_floor(run.pushes[:len(results)],
+                                                         figures[0].tool_rms).tolist()
+    write_summary(run_dir, scenario.name, figures, extra)
+    first, last = results[0].record, results[-1].record
+    plot_summary(run_dir / "summary.png", figures, run.reference.x, first.tool[:first.steps_done],
+                 last.tool[:last.steps_done],
+                 f"{scenario.name}: law {scenario.controller.law}, learning {scenario.cycle.learning}")
+
+
+def _print_table(header, rows, title: str = "") -> None:
+    widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(header)]
+    if title:
+        print(title)
+    print("  ".join(str(h).rjust(w) for h, w in zip(header, widths)))
+    for r in rows:
+        print("  ".join(str(c).rjust(w) for c, w in zip(r, widths)))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
