@@ -263,9 +263,11 @@ def _joint_row(run, result, law: str):
     rec = result.record
     k = rec.steps_done - 1
     jf = joint_figures(rec.t[:k], rec.q[:k], rec.q_ref[:k], rec.tau[:k], rec.saturated[:k], run.step)
-    header = ("law", "RMS e rad", "max e rad", "t(|e|<1e-3) s", "TV tau N m", "sat s")
+    header = ("law", "RMS e rad", "max e rad", "t(|e|<1e-3) s", "TV tau N m", "sat s",
+              "RMS e t>5s", "TV tau/s t>5s")
     return header, (law, f"{jf.rms_error:.4e}", f"{jf.max_error:.4e}", f"{jf.settling_time:.3f}",
-                    f"{jf.torque_variation:.1f}", f"{jf.saturation_time:.3f}")
+                    f"{jf.torque_variation:.1f}", f"{jf.saturation_time:.3f}",
+                    f"{jf.steady_rms_error:.3e}", f"{jf.steady_torque_variation:.2f}")
 
 
 def _finish(run, results, run_dir, scenario) -> None:

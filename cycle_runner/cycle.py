@@ -8,13 +8,12 @@ seconds so the controller's adaptive states are warm.
 """
 from __future__ import annotations
 
-import json
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Iterator
 
 import numpy as np
 
@@ -69,22 +68,17 @@ def build_reference(scenario: Scenario, arm: ArmModel) -> JointReference:
 
 
 def _curve_parameters(c: ClosedCurve) -> dict:
+    """Keyword arguments of trajectory.make_curve for the scenario's curve."""
     ccw = c.direction == "ccw"
     if c.shape == "ellipse":
-        p = {"centre": c.center, "semi_axes": c.semi_axes, "ccw": ccw}
-    elif c.shape == "circle":
-        p = {"centre": c.center, "radius": c.radius, "ccw": ccw}
-    elif c.shape == "rounded_rectangle":
-        p = {"centre": c.center, "size": c.size, "corner_radius": c.corner_radius, "ccw": ccw}
-    elif c.shape == "figure_eight":
-        p = {"centre": c.center, "size": c.semi_axes, "ccw": ccw}
-    else:
-        p = {"waypoints": c.waypoints}
-    if c.start is not None and c.shape in ("ellipse", "circle"):
-        d = np.asarray(c.start, float) - np.asarray(c.center, float)
-        axes = c.semi_axes if c.shape == "ellipse" else (c.radius, c.radius)
-        p["start_angle"] = float(np.arctan2(d[1] / axes[1], d[0] / axes[0]))
-    return p
+        return {"centre": c.center, "semi_axes": c.semi_axes, "start_angle": c.start_angle, "ccw": ccw}
+    if c.shape == "circle":
+        return {"centre": c.center, "radius": c.radius, "start_angle": c.start_angle, "ccw": ccw}
+    if c.shape == "rounded_rectangle":
+        return {"centre": c.center, "size": c.size, "corner_radius": c.corner_radius, "ccw": ccw}
+    if c.shape == "figure_eight":
+        return {"centre": c.center, "size": c.semi_axes, "ccw": ccw}
+    return {"waypoints": c.waypoints}
 
 
 class AssemblyRun:

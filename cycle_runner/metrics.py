@@ -45,16 +45,25 @@ class JointFigures:
     torque_variation: float     # N m, total variation of tau
     saturation_time: float      # s with any joint saturated
     rms_torque: float           # N m
+    steady_rms_error: float     # rad, RMS of q - q_d from t = steady_from on
+    steady_torque_variation: float  # N m per s, total variation of tau per second from steady_from
 
 
 def joint_figures(t: np.ndarray, q: np.ndarray, q_ref: np.ndarray, tau: np.ndarray,
-                  saturated: np.ndarray, step: float, threshold: float = 1e-3) -> JointFigures:
+                  saturated: np.ndarray, step: float, threshold: float = 1e-3,
+                  steady_from: float = 5.0) -> JointFigures:
+    """Tracking figures of a run; the steady ones leave out the initial transient, which
+    dominates whole-run RMS and total variation when the arm starts off the reference."""
     e = q - q_ref
+    steady = t >= steady_from
+    span = max(float(steady.sum()) * step, step)
     return JointFigures(
         rms_error=float(rms(e)), max_error=float(np.abs(e).max()),
         settling_time=settling_time(t, e, threshold), torque_variation=total_variation(tau),
         saturation_time=float(np.any(saturated > 0.5, axis=1).sum() * step),
-        rms_torque=float(rms(tau)))
+        rms_torque=float(rms(tau)),
+        steady_rms_error=float(rms(e[steady])) if steady.any() else float("nan"),
+        steady_torque_variation=total_variation(tau[steady]) / span if steady.sum() > 1 else float("nan"))
 
 
 @dataclass(frozen=True)

@@ -177,7 +177,7 @@ Trajectory = Union[JointTrajectory, ClosedCurve]
 
 @dataclass(frozen=True)
 class Mpc:
-    horizon: int = 20                   # steps of cosim.step
+    horizon: int = 1000                 # steps of cosim.step (1 s at 1 ms: near the LQR gain)
     q_weight: float = 1e4
     qd_weight: float = 1e2
     r_weight: float = 1.0
@@ -1092,7 +1092,7 @@ def _read_controller(at: _At, n: int) -> Controller:
         _check_gain_set({**where, **by_where.get(lw, {})}, _merge_gains(common, by_law, lw), n, f"law {lw}")
     m_at = _section(f, "mpc")
     mf = _Fields(m_at, ("horizon", "q_weight", "qd_weight", "r_weight"))
-    mpc = Mpc(horizon=mf.get("horizon", _Int(1), 20), q_weight=mf.get("q_weight", _Num(0, lo_open=True), 1e4),
+    mpc = Mpc(horizon=mf.get("horizon", _Int(1), Mpc.horizon), q_weight=mf.get("q_weight", _Num(0, lo_open=True), 1e4),
               qd_weight=mf.get("qd_weight", _Num(0), 1e2), r_weight=mf.get("r_weight", _Num(0, lo_open=True), 1.0))
     return Controller(law=law, gains=_merge_gains(common, by_law, law), common_gains=common,
                       gains_by_law=by_law, mpc=mpc)
