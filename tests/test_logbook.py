@@ -6,7 +6,6 @@ import json
 import math
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -26,9 +25,7 @@ from cycle_runner.robot import ArmModel
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
-OFFICIAL = Path("/work/shared/foxglove-schemas")
-VENDORED = ROOT / "cycle_runner" / "foxglove_schemas"
-SCHEMAS = OFFICIAL if OFFICIAL.is_dir() else VENDORED
+from _mcap_checks import OFFICIAL, SCHEMAS, VENDORED, node_counts  # noqa: E402
 LAYOUT = ROOT / "layouts" / "cycle-runner.foxglove-layout.json"
 ORIGIN = 1_700_000_000_000_000_000
 STEPS = 300
@@ -233,7 +230,7 @@ def by_name_of(summary, channel):
     return summary.schemas[channel.schema_id].name
 
 
-@pytest.mark.skipif(not OFFICIAL.is_dir(), reason="no /work/shared/foxglove-schemas on this machine")
+@pytest.mark.skipif(not OFFICIAL.is_dir(), reason="no ../shared/foxglove-schemas beside the checkout")
 def test_vendored_schemas_are_the_official_files():
     names = sorted(p.name for p in VENDORED.glob("*.json"))
     assert names == ["FrameTransforms.json", "Log.json", "PoseInFrame.json", "SceneUpdate.json"]
@@ -337,24 +334,9 @@ def test_non_finite_values_become_null(tmp_path, arm):
 
 # ----------------------------------------------------------------------------- second reader
 
-def _node_counts(path: Path) -> dict:
-    node = shutil.which("node")
-    if node is None:
-        pytest.skip("node is not installed: the TypeScript @mcap/core reader cannot run")
-    if not (TESTS / "node_modules" / "@mcap" / "core").is_dir():
-        npm = shutil.which("npm")
-        assert npm, "node is present but npm is not: cannot install tests/package-lock.json"
-        subprocess.run([npm, "ci", "--no-audit", "--no-fund"], cwd=TESTS, check=True,
-                       capture_output=True, timeout=180)
-    out = subprocess.run([node, str(TESTS / "mcap_reader.mjs"), str(path)], capture_output=True,
-                         text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    return json.loads(out.stdout)
-
-
 def test_typescript_reader_agrees(logged):
     path = logged[0]
-    res = _node_counts(path)
+    res = node_counts(path)
     py = read_topic_counts(path)
     assert res["indexed"] == py
     assert res["stream"] == py
