@@ -1,0 +1,186 @@
+"""The command line end to end: a logged closed-curve run, the 2-link law comparison,
+malformed scenarios, a run killed mid-cycle, build and validate."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from _mcap_checks import foxglove_validator, node_counts
+from cycle_runner.cli import main
+from cycle_runner.logbook import read_topic_counts
+
+ROOT = Path(__file__).resolve().parents[1]
+CLOSED = ROOT / "scenarios" / "closed_curve.yaml"
+TWO_LINK = ROOT / "scenarios" / "two_link.yaml"
+
+
+def run_dirs(out: Path) -> list[Path]:
+    return sorted(p for p in (out / "closed_curve").iterdir() if p.is_dir())
+
+
+@pytest.fixture(scope="module")
+def logged_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("logs")
+    code = main([str(CLOSED), "--iterations", "3", "--out", str(out)])
+    assert code == 0
+    (run_dir,) = run_dirs(out)
+    return run_dir
+
+
+def test_run_writes_one_mcap_per_cycle_and_a_summary(logged_run):
+    names = sorted(p.name for p in logged_run.iterdir())
+    assert names == ["cycle-01.mcap", "cycle-02.mcap", "cycle-03.mcap", "summary.csv",
+                     "summary.json", "summary.png"]
+    summary = json.loads((logged_run / "summary.json").read_text())
+    assert [c["cycle"] for c in summary["cycles"]] == [1, 2, 3]
+    assert summary["learning"] == "stiffness+ilc"
+    assert len(summary["push_variation_floor"]) == 3
+    first = summary["cycles"][0]
+    assert 2e-3 <= first["closure_gap"] <= 3e-3
+    assert summary["cycles"][2]["tool_rms"] < 0.3 * first["tool_rms"]
+    csv_lines = (logged_run / "summary.csv").read_text().strip().splitlines()
+    assert len(csv_lines) == 4 and csv_lines[0].startswith("cycle,tool_rms,")
+    assert (logged_run / "summary.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_every_cycle_has_the_same_topics_and_counts_from_the_same_origin(logged_run):
+    counts = [read_topic_counts(p) for p in sorted(logged_run.glob("cycle-*.mcap"))]
+    assert counts[0] == counts[1] == counts[2]
+    c = counts[0]
+    # 10 s at 1 ms: 10001 rows (the last is the end of the cycle) on the numeric topics;
+    # 3D topics at 50 Hz: every 20th row plus the last.
+    for topic in ("/joint_states", "/tool/error", "/contact/force", "/controller"):
+        assert c[topic] == 10001
+    for topic in ("/tf", "/tool/pose", "/tool/reference", "/scene/links", "/scene/contact", "/scene/path"):
+        assert c[topic] == 501
+    starts = []
+    for p in sorted(logged_run.glob("cycle-*.mcap")):
+        with open(p, "rb") as f:
+            stats = make_reader(f).get_summary().statistics
+        starts.append(stats.message_start_time)
+    assert starts[0] == starts[1] == starts[2]
+
+
+def test_logged_foxglove_messages_validate_against_the_official_schemas(logged_run):
+    checked = {}
+    with open(logged_run / "cycle-02.mcap", "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            if not schema.name.startswith("foxglove."):
+                continue
+            n = checked.get(channel.topic, 0)
+            if n >= 40:  # a sample of every topic; the logbook tests check every message
+                continue
+            errors = list(foxglove_validator(schema.name).iter_errors(json.loads(message.data)))
+            assert errors == [], f"{channel.topic}: {errors[0].message}"
+            checked[channel.topic] = n + 1
+    assert sorted(checked) == ["/log", "/scene/contact", "/scene/links", "/scene/path",
+                               "/scene/reference", "/tf", "/tool/pose", "/tool/reference"]
+
+
+def test_metadata_and_attachments_describe_the_run(logged_run):
+    with open(logged_run / "cycle-01.mcap", "rb") as f:
+        reader = make_reader(f)
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        attachments = sorted(a.name for a in reader.iter_attachments())
+    assert meta["scenario"]["name"] == "closed_curve"
+    assert meta["scenario"]["law"] == "fastsmc"
+    assert meta["seeds"] == {"uncertainty": "1", "noise": "1", "contact": "7"}
+    assert meta["fmus"]["plant_guid"].startswith("{") and meta["fmus"]["controller_guid"].startswith("{")
+    assert meta["versions"]["fmpy"] == "0.3.32"
+    assert attachments == ["closed_curve.yaml", "paper_4dof.yaml"]
+
+
+def test_second_reader_reads_a_run_log(logged_run):
+    path = logged_run / "cycle-03.mcap"
+    res = node_counts(path)
+    assert res["indexed"] == read_topic_counts(path)
+    assert res["json_errors"] == 0
+
+
+def test_two_link_comparison_prints_every_law(capsys):
+    code = main([str(TWO_LINK), "--law", "all", "--no-log"])
+    assert code == 0
+    out = capsys.readouterr().out
+    table = out[out.index("comparison of laws"):].splitlines()[2:]
+    rows = {line.split()[0]: [float(x) for x in line.split()[1:]] for line in table}
+    assert sorted(rows) == ["fastsmc", "mpc", "smc", "stsmc"]
+    # Columns: RMS e, max e, t(|e|<1e-3), TV tau, sat, steady RMS e, steady TV tau/s.
+    for law in ("smc", "stsmc", "fastsmc"):
+        assert rows[law][2] < 3.0  # every sliding-mode law tracks within 3 s
+        assert rows[law][5] < 1e-3
+    assert rows["fastsmc"][5] < rows["smc"][5] / 5   # FASTSMC more accurate than SMC ...
+    assert rows["stsmc"][6] > 5 * rows["fastsmc"][6]  # ... and much smoother than STSMC
+
+
+@pytest.mark.parametrize("text, message", [
+    ("name: x\nrobot: 3\n", r"robot: "),
+    ("name: x\nrobbot: {}\n", "did you mean 'robot'"),
+    ("name: x\n", "missing"),
+])
+def test_malformed_scenario_is_one_line_and_exit_2(tmp_path, capsys, text, message):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    assert main([str(bad), "--no-log"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert err.startswith(f"error: {bad}:")
+    assert message in err
+
+
+def test_wrong_type_names_file_line_and_field(tmp_path, capsys):
+    text = CLOSED.read_text().replace("iterations: 10", "iterations: ten")
+    bad = tmp_path / "closed_curve.yaml"
+    bad.write_text(text)
+    (tmp_path / "robots").symlink_to(CLOSED.parent / "robots")
+    assert main([str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    line = 1 + text.splitlines().index("  iterations: ten")
+    assert err.startswith(f"error: {bad}:{line}: cycle.iterations: ")
+
+
+def test_killed_run_keeps_every_finished_cycle(tmp_path):
+    """SIGKILL during cycle 5: cycles 1-4 complete and readable, no incomplete .mcap."""
+    proc = subprocess.Popen([sys.executable, "-m", "cycle_runner.cli", str(CLOSED),
+                             "--learning", "none", "--out", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stdout:
+            if line.startswith("cycle  4/10"):
+                break
+        time.sleep(0.1)  # cycle 4's log is finished before its line; cycle 5 is running
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    (run_dir,) = run_dirs(tmp_path)
+    mcaps = sorted(p.name for p in run_dir.glob("*.mcap"))
+    assert mcaps == ["cycle-01.mcap", "cycle-02.mcap", "cycle-03.mcap", "cycle-04.mcap"]
+    for p in run_dir.glob("*.mcap"):
+        assert read_topic_counts(p)["/joint_states"] == 10001
+    assert all(p.name == "cycle-05.mcap.part" for p in run_dir.glob("*.part"))
+
+
+def test_build_exports_both_fmus(tmp_path, capsys):
+    assert main(["build", "--ndof", "3", "--out", str(tmp_path)]) == 0
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["CycleRunnerController.fmu", "CycleRunnerPlant.fmu"]
+    with zipfile.ZipFile(tmp_path / "CycleRunnerPlant.fmu") as z:
+        md = z.read("modelDescription.xml").decode()
+    assert [f'name="q[{k}]"' in md for k in (1, 2, 3, 4)] == [True, True, True, False]
+
+
+def test_validate_checks_scenario_and_fmus(capsys):
+    assert main(["validate", str(TWO_LINK)]) == 0
+    out = capsys.readouterr().out
+    assert "scenario OK (2 joints, law fastsmc, 1 cycles, learning none)" in out
+    assert out.count("fmpy validate: no problems") == 2
