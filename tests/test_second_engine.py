@@ -1,0 +1,207 @@
+"""The 2-link cycle in a second engine, libcosim (libcosimpy 0.0.6), against the fmpy master.
+
+The case: cycle_runner.robot.two_link_arm(), plant from rest at q0 = (0.5, 0.5)
+rad with a sin^2-pulse torque error of 20 %, controller lambda = 5, reference
+q_d = (cos 0.5t, 2 sin 0.5t) with its derivatives, F_contact = 0, h = 1 ms,
+20 s (20 000 steps).
+
+libcosim is Jacobi with a one-step delay of tau, so it is compared with
+CoSimulation(coupling='jacobi'). What the two do identically (each checked
+below, bit for bit):
+
+- the tau the plant holds over its first step is the controller's tau after
+  fmi2ExitInitializationMode, evaluated with its inputs at their start values
+  (q = dq = 0, reference 0): G0(q = 0) = (19.62, 4.905) N.m, not a torque at
+  the plant's q0. The master reads it after initialize(); libcosim transfers
+  it after its start_simulation (the plant's outputs read in initialisation
+  mode are their start values 0, so the controller sees q = 0 there too).
+- reference row k (the sample at t_k) reaches the controller before its step
+  from t_k: set by the master before fmi2DoStep, applied by libcosim's
+  override manipulator at step_commencing of macro-step k.
+
+What differs is only the time grid. libcosim counts time in int64
+nanoseconds and hands the FMUs t_k = double(k * 1e6 ns) / 1e9 and
+h_k = t_{k+1} - t_k; the master passes k * h and h. At h = 1 ms, t_k differs
+from k * 0.001 by one ulp at 13 % of the steps and h_k from 0.001 at 99.7 %.
+Shown three ways: at h = 2^-9 s (1 953 125 ns, where both grids are exact and
+equal) the two engines agree to 0.0 for every law; an fmpy Jacobi loop fed
+libcosim's grid reproduces libcosim to 0.0 at 1 ms; the same loop on the
+master's grid reproduces the master to 0.0.
+
+The grid's ulps then grow through the closed loop to, at 1 ms over 20 s,
+max |q_libcosim - q_master| (measured):
+  FASTSMC 6.99e-12 rad, STSMC 6.0e-15 rad, SMC 3.80e-9 rad.
+SMC is above 1e-9: its boundary layer (smc_phi = 0.005, smc_k = 8) is a
+gain of 1600 s^-2 from sigma to the commanded acceleration; its tau differs
+by up to 1.2e-3 N.m between the engines. Of its 3.8e-9 rad, the step sizes
+h_k alone give 3.79e-9 and the time points t_k alone 1.70e-9 (measured with
+the loop below, 2.5 s). It is bounded here at 1e-8 rad; a master that took
+its time from the same integer-nanosecond clock would match libcosim bit for
+bit (it does at the dyadic step).
+
+Gauss-Seidel vs Jacobi in the master (FASTSMC, same case): max |dq| =
+1.086e-3 rad, at t = 0.19 s while the error transient decays; after 2 s it is
+below 6.1e-5 rad. Asserted in (5e-4, 2e-3) and < 1e-4 after 2 s.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("libcosimpy")
+
+from cycle_runner.cosim import CoSimulation, FMUInstance  # noqa: E402
+from cycle_runner.fmu_parameters import controller_parameters, plant_parameters  # noqa: E402
+from cycle_runner.fmus import build_fmu  # noqa: E402
+from cycle_runner.libcosim_runner import libcosim_time_grid, run_libcosim  # noqa: E402
+from cycle_runner.robot import two_link_arm  # noqa: E402
+from cycle_runner.variables import LAWS  # noqa: E402
+
+H = 1e-3
+STEPS = 20_000
+H_DYADIC = 1_953_125e-9  # 2^-9 s, a whole number of nanoseconds
+Q0 = [0.5, 0.5]
+
+
+def reference(steps: int, h: float) -> np.ndarray:
+    t = np.arange(steps) * h
+    return np.column_stack([np.cos(0.5 * t), 2 * np.sin(0.5 * t),
+                            -0.5 * np.sin(0.5 * t), np.cos(0.5 * t),
+                            -0.25 * np.cos(0.5 * t), -0.5 * np.sin(0.5 * t)])
+
+
+@pytest.fixture(scope="module")
+def case():
+    arm = two_link_arm()
+    return {
+        "plant": build_fmu("plant", 2), "controller": build_fmu("controller", 2),
+        "pp": plant_parameters(arm, Q0, torque_error_amplitude=0.2, torque_error_shape=2),
+        "cp": {name: controller_parameters(arm, law, {"lambda": 5.0}) for name, law in LAWS.items()},
+    }
+
+
+def master(case, law: str, coupling: str, steps: int, h: float):
+    p, c = FMUInstance(case["plant"], "plant"), FMUInstance(case["controller"], "controller")
+    try:
+        p.set_parameters(case["pp"])
+        c.set_parameters(case["cp"][law])
+        sim = CoSimulation(c, p, h, coupling=coupling)
+        sim.initialize()
+        held = c.get_real("tau")
+        pb, cb = sim.allocate(steps)
+        sim.run(reference(steps, h), np.zeros((steps, 3)), pb, cb)
+        return {"q": pb[:, sim.plant_columns["q"]].copy(), "dq": pb[:, sim.plant_columns["dq"]].copy(),
+                "tau": cb[:, sim.controller_columns["tau"]].copy(), "tau_init": held}
+    finally:
+        p.free()
+        c.free()
+
+
+def libcosim(case, law: str, steps: int, h: float):
+    return run_libcosim(case["controller"], case["plant"], case["cp"][law], case["pp"],
+                        reference(steps, h), step=h)
+
+
+def jacobi_loop(case, law: str, t: np.ndarray, h: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """A plain fmpy Jacobi loop on a given time grid (t_k, h_k): the plant's q at t_0..t_N."""
+    p, c = FMUInstance(case["plant"], "plant"), FMUInstance(case["controller"], "controller")
+    try:
+        p.set_parameters(case["pp"])
+        c.set_parameters(case["cp"][law])
+        p.initialize()
+        c.initialize()
+        sp, sc = p.slave, c.slave
+        vr_meas, vr_in = p.vrs("q") + p.vrs("dq"), c.vrs("q") + c.vrs("dq")
+        vr_ref = c.vrs("q_ref") + c.vrs("dq_ref") + c.vrs("ddq_ref")
+        vr_tau_c, vr_tau_p, vr_q = c.vrs("tau"), p.vrs("tau"), p.vrs("q")
+        held = sc.getReal(vr_tau_c)
+        out = [sp.getReal(vr_q)]
+        for k in range(len(t)):
+            sc.setReal(vr_in, sp.getReal(vr_meas))
+            sc.setReal(vr_ref, list(ref[k]))
+            sp.setReal(vr_tau_p, held)
+            sc.doStep(float(t[k]), float(h[k]))
+            sp.doStep(float(t[k]), float(h[k]))
+            held = sc.getReal(vr_tau_c)
+            out.append(sp.getReal(vr_q))
+        return np.array(out)
+    finally:
+        p.free()
+        c.free()
+
+
+@pytest.fixture(scope="module")
+def runs_1ms(case):
+    """20 s at 1 ms of every sliding-mode law in libcosim and in the master (Jacobi)."""
+    return {law: (libcosim(case, law, STEPS, H), master(case, law, "jacobi", STEPS, H))
+            for law in ("smc", "stsmc", "fastsmc")}
+
+
+@pytest.mark.parametrize("law, bound", [("fastsmc", 1e-10), ("stsmc", 1e-12), ("smc", 1e-8)])
+def test_libcosim_matches_master_jacobi_at_1ms(runs_1ms, law, bound):
+    lc, ms = runs_1ms[law]
+    assert lc.q.shape == ms["q"].shape == (STEPS + 1, 2)
+    dq_max = np.abs(lc.q - ms["q"]).max()
+    # measured: fastsmc 6.99e-12, stsmc 6.0e-15, smc 3.80e-9 rad (see the module docstring)
+    assert dq_max <= bound
+    # and the loop did track: final |q - q_d| measured smc 1.5e-5, stsmc 4.1e-6, fastsmc 1.3e-6 rad
+    assert np.abs(lc.q[-1] - reference(STEPS + 1, H)[-1, :2]).max() < 3e-5
+
+
+def test_held_tau_at_t0_is_the_controllers_tau_at_its_start_inputs(case, runs_1ms):
+    lc, ms = runs_1ms["fastsmc"]
+    # both engines: G0(q = 0) of the 2-link arm, (m1 c1 + m2 l1 + m2 c2) g and m2 c2 g
+    assert np.array_equal(lc.plant_tau[0], ms["tau_init"])
+    assert np.abs(lc.plant_tau[0] - [19.62, 4.905]).max() < 1e-9
+    # after that the plant holds the controller's tau of the previous step
+    assert np.abs(lc.plant_tau[1:] - lc.tau[:-1]).max() == 0.0
+
+
+@pytest.mark.parametrize("law", ["smc", "stsmc", "fastsmc"])
+def test_libcosim_equals_master_bit_for_bit_on_a_dyadic_step(case, law):
+    steps = 2560  # 5 s at 2^-9 s
+    t, h = libcosim_time_grid(steps, 1_953_125)
+    assert np.array_equal(t, np.arange(steps) * H_DYADIC) and np.all(h == H_DYADIC)
+    lc = libcosim(case, law, steps, H_DYADIC)
+    ms = master(case, law, "jacobi", steps, H_DYADIC)
+    assert np.abs(lc.q - ms["q"]).max() == 0.0
+    assert np.abs(lc.dq - ms["dq"]).max() == 0.0
+    assert np.abs(lc.tau - ms["tau"]).max() == 0.0
+
+
+def test_the_time_grid_is_the_whole_difference_at_1ms(case, runs_1ms):
+    steps = 2500  # SMC's largest difference is at t = 2.375 s
+    ref = reference(steps, H)
+    t_lc, h_lc = libcosim_time_grid(steps)
+    lc, ms = runs_1ms["smc"]
+    on_libcosim_grid = jacobi_loop(case, "smc", t_lc, h_lc, ref)
+    on_master_grid = jacobi_loop(case, "smc", np.arange(steps) * H, np.full(steps, H), ref)
+    assert np.abs(on_libcosim_grid - lc.q[:steps + 1]).max() == 0.0
+    assert np.abs(on_master_grid - ms["q"][:steps + 1]).max() == 0.0
+    # the grids themselves: one-ulp differences
+    assert np.abs(t_lc - np.arange(steps) * H).max() <= 2 * np.spacing(steps * H)
+    assert np.abs(h_lc - H).max() < 1e-15
+
+
+def test_gauss_seidel_and_jacobi_differ_by_a_small_bounded_amount(case, runs_1ms):
+    _, jac = runs_1ms["fastsmc"]
+    gs = master(case, "fastsmc", "gauss-seidel", STEPS, H)
+    d = np.abs(gs["q"] - jac["q"]).max(axis=1)
+    # measured: 1.086e-3 rad at t = 0.19 s; 6.07e-5 rad after 2 s
+    assert 5e-4 < d.max() < 2e-3
+    assert d[2000:].max() < 1e-4
+
+
+def test_failures_come_back_as_exceptions_not_an_abort(case):
+    from cycle_runner.cosim import CosimError
+    from cycle_runner.libcosim_runner import LibcosimError
+    # An error in libcosim's initialisation would abort the process: the fmpy precheck catches it.
+    bad = dict(case["pp"], rigid=False, motor_inertia=[0.0, 0.0])
+    with pytest.raises(CosimError, match="motor_inertia") as err:
+        run_libcosim(case["controller"], case["plant"], case["cp"]["fastsmc"], bad, reference(10, H))
+    assert err.value.status == 3  # fmi2Error
+    # An error in a step comes back from libcosim with the step and the FMU's message.
+    ref = reference(10, H)
+    ref[5, 0] = np.nan
+    with pytest.raises(LibcosimError, match=r"step 5 .*q_ref\[1\] = nan"):
+        run_libcosim(case["controller"], case["plant"], case["cp"]["fastsmc"], case["pp"], ref)
