@@ -20,6 +20,7 @@ preallocated numpy blocks and does no allocation, dict lookup or string work.
 from __future__ import annotations
 
 import ctypes
+import itertools
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -27,6 +28,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 from fmpy import extract
+from fmpy.fmi1 import printLogMessage
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.logging import addLoggerProxy
 
@@ -66,6 +68,24 @@ class FMULog:
         return ""
 
 
+# fmpy's logger proxy formats the FMU's variadic message in C and then calls one
+# process-wide Python logger. That logger is this module-level function (never
+# collected), and it routes each message by the instance's componentEnvironment.
+_LOGS: dict[int, FMULog] = {}
+_IDS = itertools.count(1)
+
+
+def _route_log(env, instance_name, status, category, message) -> None:
+    log = _LOGS.get(env or 0)
+    if log is None:  # an instance this module did not create: print as fmpy would
+        printLogMessage(env, instance_name, status, category, message)
+        return
+    log.messages.append((int(status), (category or b"").decode(), (message or b"").decode()))
+
+
+_ROUTE_LOG = fmi2CallbackLoggerTYPE(_route_log)
+
+
 class FMUInstance:
     """One FMI 2.0 co-simulation instance with its variables addressed by name."""
 
@@ -73,11 +93,14 @@ class FMUInstance:
         self.built = built
         self.name = instance_name
         self.log = FMULog()
+        self._log_id = next(_IDS)
+        _LOGS[self._log_id] = self.log
         self._unzip = extract(str(built.path), unzipdir=tempfile.mkdtemp(prefix=f"{instance_name}-"))
         self.slave = FMU2Slave(guid=built.guid, unzipDirectory=self._unzip,
                                modelIdentifier=built.model.model_name, instanceName=instance_name)
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks.logger = _ROUTE_LOG
+        self._callbacks.componentEnvironment = self._log_id
         self._callbacks.allocateMemory = defaultCallbacks.allocateMemory
         self._callbacks.freeMemory = defaultCallbacks.freeMemory
         addLoggerProxy(ctypes.byref(self._callbacks))
@@ -92,9 +115,6 @@ class FMUInstance:
         self._by_base: dict[str, list] = {}
         for s in scalars:
             self._by_base.setdefault(s.base, []).append(s)
-
-    def _on_log(self, env, instance_name, status, category, message) -> None:
-        self.log.messages.append((int(status), (category or b"").decode(), (message or b"").decode()))
 
     def vrs(self, base: str) -> list[int]:
         return [s.vr for s in self._by_base[base]]
@@ -143,6 +163,7 @@ class FMUInstance:
         except Exception:
             pass  # an instance in the error state may refuse to terminate; freeing is what matters
         self.slave.freeInstance()
+        _LOGS.pop(self._log_id, None)
         shutil.rmtree(self._unzip, ignore_errors=True)
 
 

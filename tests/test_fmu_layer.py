@@ -170,3 +170,15 @@ def test_step_must_continue_from_the_last_communication_point():
         inst.slave.doStep(0.5, 1e-3)
     assert "does not continue from 0.001" in inst.log.last_error()
     inst.free()
+
+
+def test_log_messages_reach_the_instance_that_sent_them():
+    quiet = FMUInstance(build_fmu("plant", 2), "quiet")
+    loud = FMUInstance(build_fmu("plant", 2), "loud")
+    with pytest.raises(FMICallException):
+        loud.slave.doStep(0.0, 1e-3)
+    assert quiet.log.messages == []
+    assert len(loud.log.messages) == 1
+    assert loud.log.messages[0][0] == 3
+    quiet.slave.freeInstance()
+    loud.slave.freeInstance()
