@@ -190,6 +190,11 @@ class CoSimulation:
             raise ValueError(f"coupling {coupling!r}; allowed: {', '.join(COUPLINGS)}")
         self.controller, self.plant = controller, plant
         self.step, self.coupling = float(step), coupling
+        # Time is counted in whole nanoseconds, t_k = k h_ns / 1e9, as libcosim does, so that
+        # both masters hand the FMUs the same communication points and step sizes.
+        self.step_ns = int(round(self.step * 1e9))
+        if self.step_ns <= 0 or abs(self.step_ns * 1e-9 - self.step) > 1e-12 * self.step:
+            raise ValueError(f"step {step} s is not a whole number of nanoseconds")
         n = plant.built.ndof
         self.ndof = n
         model_p, model_c = plant.built.model, controller.built.model
@@ -250,7 +255,6 @@ class CoSimulation:
         Raises CosimError (with steps_done) on a status worse than Warning.
         """
         steps = reference.shape[0]
-        h = self.step
         reference = np.ascontiguousarray(reference, dtype=float)
         force = np.ascontiguousarray(force, dtype=float)
         if reference.shape[1] != 3 * self.ndof or force.shape != (steps, 3):
@@ -277,7 +281,8 @@ class CoSimulation:
         meas_off = self._meas_offset * 8
         tau_off = self._tau_offset * 8
         kc0, kp0 = self.controller_steps, self.plant_steps
-        t_c0, t_p0 = kc0 * h, kp0 * h
+        h_ns = self.step_ns
+        t_c0, t_p0 = kc0 * h_ns / 1e9, kp0 * h_ns / 1e9
         jacobi = self.coupling == "jacobi"
         # The plant's outputs at its initial time, and (Jacobi) the controller's last tau.
         status = get_p(cp, vr_pout, n_pout, pb)
@@ -292,8 +297,10 @@ class CoSimulation:
         k = 0
         try:
             for k in range(steps):
-                t_p = (kp0 + k) * h
-                t_c = (kc0 + k) * h
+                t_p = (kp0 + k) * h_ns / 1e9
+                t_c = (kc0 + k) * h_ns / 1e9
+                h_p = (kp0 + k + 1) * h_ns / 1e9 - t_p
+                h_c = (kc0 + k + 1) * h_ns / 1e9 - t_c
                 prow = pb + k * p_stride
                 crow = cb + k * c_stride
                 status = set_c(cc, vr_meas, n_meas, prow + meas_off)
@@ -310,10 +317,10 @@ class CoSimulation:
                     status = set_p(cp, vr_tau, n_tau, held)
                     if status > 1:
                         self._fail(p, "fmi2SetReal(tau)", t_p, status, k)
-                    status = step_c(cc, t_c, h, 1)
+                    status = step_c(cc, t_c, h_c, 1)
                     if status > 1:
                         self._fail(c, "fmi2DoStep", t_c, status, k)
-                    status = step_p(cp, t_p, h, 1)
+                    status = step_p(cp, t_p, h_p, 1)
                     if status > 1:
                         self._fail(p, "fmi2DoStep", t_p, status, k)
                     status = get_c(cc, vr_cout, n_cout, crow)
@@ -321,7 +328,7 @@ class CoSimulation:
                         self._fail(c, "fmi2GetReal", t_c + h, status, k)
                     held = crow + tau_off
                 else:
-                    status = step_c(cc, t_c, h, 1)
+                    status = step_c(cc, t_c, h_c, 1)
                     if status > 1:
                         self._fail(c, "fmi2DoStep", t_c, status, k)
                     status = get_c(cc, vr_cout, n_cout, crow)
@@ -330,7 +337,7 @@ class CoSimulation:
                     status = set_p(cp, vr_tau, n_tau, crow + tau_off)
                     if status > 1:
                         self._fail(p, "fmi2SetReal(tau)", t_p, status, k)
-                    status = step_p(cp, t_p, h, 1)
+                    status = step_p(cp, t_p, h_p, 1)
                     if status > 1:
                         self._fail(p, "fmi2DoStep", t_p, status, k)
                 status = get_p(cp, vr_pout, n_pout, prow + p_stride)
@@ -354,7 +361,7 @@ class CoSimulation:
 
     @property
     def controller_time(self) -> float:
-        return self.controller_steps * self.step
+        return self.controller_steps * self.step_ns / 1e9
 
     def _fail(self, inst: FMUInstance, call: str, time: float, status: int, steps_done: int):
         raise CosimError(inst.name, call, time, status, inst.log.last_error(), steps_done)

@@ -19,25 +19,13 @@ below, bit for bit):
   from t_k: set by the master before fmi2DoStep, applied by libcosim's
   override manipulator at step_commencing of macro-step k.
 
-What differs is only the time grid. libcosim counts time in int64
-nanoseconds and hands the FMUs t_k = double(k * 1e6 ns) / 1e9 and
-h_k = t_{k+1} - t_k; the master passes k * h and h. At h = 1 ms, t_k differs
-from k * 0.001 by one ulp at 13 % of the steps and h_k from 0.001 at 99.7 %.
-Shown three ways: at h = 2^-9 s (1 953 125 ns, where both grids are exact and
-equal) the two engines agree to 0.0 for every law; an fmpy Jacobi loop fed
-libcosim's grid reproduces libcosim to 0.0 at 1 ms; the same loop on the
-master's grid reproduces the master to 0.0.
-
-The grid's ulps then grow through the closed loop to, at 1 ms over 20 s,
-max |q_libcosim - q_master| (measured):
-  FASTSMC 6.99e-12 rad, STSMC 6.0e-15 rad, SMC 3.80e-9 rad.
-SMC is above 1e-9: its boundary layer (smc_phi = 0.005, smc_k = 8) is a
-gain of 1600 s^-2 from sigma to the commanded acceleration; its tau differs
-by up to 1.2e-3 N.m between the engines. Of its 3.8e-9 rad, the step sizes
-h_k alone give 3.79e-9 and the time points t_k alone 1.70e-9 (measured with
-the loop below, 2.5 s). It is bounded here at 1e-8 rad; a master that took
-its time from the same integer-nanosecond clock would match libcosim bit for
-bit (it does at the dyadic step).
+The time grid is the same too: both count time in whole nanoseconds and
+hand the FMUs t_k = (k h_ns) / 1e9 and h_k = t_{k+1} - t_k. (With t_k = k h
+instead, t_k differs by one ulp at 13 % of the 1 ms steps and h_k at 99.7 %,
+which SMC's boundary-layer gain of 1600 s^-2 grows to 3.8e-9 rad over 20 s.)
+So the two engines agree bit for bit, at 1 ms and at 2^-9 s, for every law;
+an fmpy Jacobi loop on the nanosecond grid reproduces both, and the same loop
+on the k h grid shows the difference such a master would make.
 
 Gauss-Seidel vs Jacobi in the master (FASTSMC, same case): max |dq| =
 1.086e-3 rad, at t = 0.19 s while the error transient decays; after 2 s it is
@@ -137,13 +125,12 @@ def runs_1ms(case):
             for law in ("smc", "stsmc", "fastsmc")}
 
 
-@pytest.mark.parametrize("law, bound", [("fastsmc", 1e-10), ("stsmc", 1e-12), ("smc", 1e-8)])
-def test_libcosim_matches_master_jacobi_at_1ms(runs_1ms, law, bound):
+@pytest.mark.parametrize("law", ["smc", "stsmc", "fastsmc"])
+def test_libcosim_matches_master_jacobi_at_1ms(runs_1ms, law):
     lc, ms = runs_1ms[law]
     assert lc.q.shape == ms["q"].shape == (STEPS + 1, 2)
-    dq_max = np.abs(lc.q - ms["q"]).max()
-    # measured: fastsmc 6.99e-12, stsmc 6.0e-15, smc 3.80e-9 rad (see the module docstring)
-    assert dq_max <= bound
+    assert np.abs(lc.q - ms["q"]).max() == 0.0
+    assert np.abs(lc.tau - ms["tau"]).max() == 0.0
     # and the loop did track: final |q - q_d| measured smc 1.5e-5, stsmc 4.1e-6, fastsmc 1.3e-6 rad
     assert np.abs(lc.q[-1] - reference(STEPS + 1, H)[-1, :2]).max() < 3e-5
 
@@ -169,7 +156,7 @@ def test_libcosim_equals_master_bit_for_bit_on_a_dyadic_step(case, law):
     assert np.abs(lc.tau - ms["tau"]).max() == 0.0
 
 
-def test_the_time_grid_is_the_whole_difference_at_1ms(case, runs_1ms):
+def test_the_nanosecond_time_grid_is_what_makes_them_equal_at_1ms(case, runs_1ms):
     steps = 2500  # SMC's largest difference is at t = 2.375 s
     ref = reference(steps, H)
     t_lc, h_lc = libcosim_time_grid(steps)
@@ -177,7 +164,9 @@ def test_the_time_grid_is_the_whole_difference_at_1ms(case, runs_1ms):
     on_libcosim_grid = jacobi_loop(case, "smc", t_lc, h_lc, ref)
     on_master_grid = jacobi_loop(case, "smc", np.arange(steps) * H, np.full(steps, H), ref)
     assert np.abs(on_libcosim_grid - lc.q[:steps + 1]).max() == 0.0
-    assert np.abs(on_master_grid - ms["q"][:steps + 1]).max() == 0.0
+    assert np.abs(on_libcosim_grid - ms["q"][:steps + 1]).max() == 0.0
+    # A master on the k h grid would differ by the grid's ulps grown through SMC's loop.
+    assert 1e-10 < np.abs(on_master_grid - ms["q"][:steps + 1]).max() < 1e-8
     # the grids themselves: one-ulp differences
     assert np.abs(t_lc - np.arange(steps) * H).max() <= 2 * np.spacing(steps * H)
     assert np.abs(h_lc - H).max() < 1e-15
