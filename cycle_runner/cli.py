@@ -239,14 +239,21 @@ def _run_one(scenario, log: bool, label: str | None):
         if label is None:
             _print_table(header, [row], title=f"{scenario.name}: figures")
     else:
-        header = ("cycle", "tool RMS mm", "tool max mm", "gap mm", "gap to ref mm",
-                  "joint RMS mrad", "enc@tool mm", "TV tau", "sat s")
-        table = [(str(f.cycle), f"{f.tool_rms * 1e3:.3f}", f"{f.tool_max * 1e3:.3f}",
-                  f"{f.closure_gap * 1e3:.3f}", f"{f.closure_to_reference * 1e3:.3f}",
-                  f"{f.joint_rms * 1e3:.3f}", f"{f.encoder_error_at_tool * 1e3:.4f}",
-                  f"{f.torque_variation:.1f}", f"{f.saturation_time:.3f}")
-                 for f in (r.figures for r in results)]
-        _print_table(header, table, title=f"{scenario.name}: figures per cycle")
+        from .metrics import push_variation_floor
+        figs = [r.figures for r in results]
+        floor = push_variation_floor(run.pushes[:len(figs)], figs[0].tool_rms)
+        header = ("cycle", "push N", "tool RMS mm", "% of c1", "floor %", "tool max mm", "gap mm",
+                  "gap to ref mm", "joint RMS mrad", "enc@tool mm", "TV tau", "sat s")
+        table = [(str(f.cycle), f"{f.push:.2f}", f"{f.tool_rms * 1e3:.3f}",
+                  f"{100 * f.tool_rms / figs[0].tool_rms:.1f}", f"{100 * fl / figs[0].tool_rms:.1f}",
+                  f"{f.tool_max * 1e3:.3f}", f"{f.closure_gap * 1e3:.3f}",
+                  f"{f.closure_to_reference * 1e3:.3f}", f"{f.joint_rms * 1e3:.3f}",
+                  f"{f.encoder_error_at_tool * 1e3:.4f}", f"{f.torque_variation:.1f}",
+                  f"{f.saturation_time:.3f}")
+                 for f, fl in zip(figs, floor)]
+        _print_table(header, table, title=f"{scenario.name}: figures per cycle (floor: what the "
+                                          "push's change from the previous cycle leaves, "
+                                          "as % of cycle 1)")
         last = results[-1].figures
         row = (label or scenario.controller.law, f"{last.tool_rms * 1e3:.3f}", f"{last.closure_gap * 1e3:.3f}")
         header = ("law", "last tool RMS mm", "last gap mm")

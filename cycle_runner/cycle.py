@@ -227,7 +227,10 @@ class AssemblyRun:
             try:
                 steps_done = self.sim.run(block, force, self.plant_block, self.ctrl_block)
             except CosimError as e:
-                steps_done, error = e.steps_done, str(e)
+                # The FMU's own clock runs on over the hold and earlier cycles; say where in
+                # this cycle it stopped too.
+                steps_done = e.steps_done
+                error = f"{steps_done * self.step:.3f} s into the cycle, {e}"
             seconds["cosim"] = time.perf_counter() - t0
             self.times.cosim += seconds["cosim"]
             rec = self.record(ref, force, steps_done)

@@ -184,3 +184,56 @@ def test_validate_checks_scenario_and_fmus(capsys):
     out = capsys.readouterr().out
     assert "scenario OK (2 joints, law fastsmc, 1 cycles, learning none)" in out
     assert out.count("fmpy validate: no problems") == 2
+
+
+def test_unreachable_curve_names_the_first_bad_point(tmp_path, capsys):
+    text = CLOSED.read_text().replace("center: [0.20, 0.0, 0.12]", "center: [0.50, 0.0, 0.12]") \
+                             .replace("start: [0.15, 0.0, 0.12]", "start: [0.45, 0.0, 0.12]")
+    bad = tmp_path / "closed_curve.yaml"
+    bad.write_text(text)
+    (tmp_path / "robots").symlink_to(CLOSED.parent / "robots")
+    assert main([str(bad), "--no-log"]) == 2
+    err = capsys.readouterr().err.strip()
+    line = 1 + text.splitlines().index("trajectory:")
+    assert err.startswith(f"error: {bad}:{line}: trajectory: point 0 at t = 0.0000 s, "
+                          "x = (0.45000, 0.00000, 0.12000) m: out of reach")
+
+
+def test_missing_compiler_is_a_clear_error(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("PATH", str(tmp_path))          # no cc, gcc or clang here
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setenv("CYCLE_RUNNER_BUILD_DIR", str(tmp_path / "fresh"))  # nothing cached
+    assert main(["build", "--ndof", "2"]) == 3
+    err = capsys.readouterr().err.strip()
+    assert err == ("error: no C compiler found (looked for $CC, cc, gcc, clang); install one, "
+                   "e.g. 'apt-get install gcc', or set CC")
+
+
+def test_fmu_error_mid_run_keeps_the_finished_cycles_and_says_where(tmp_path, monkeypatch, capsys):
+    from cycle_runner.cycle import AssemblyRun
+    original = AssemblyRun.reference_block
+    calls = []
+
+    def poisoned(self, correction):
+        ref, block = original(self, correction)
+        calls.append(1)
+        if len(calls) == 2:  # cycle 2: a NaN reference at t = 3 s
+            block = block.copy()
+            block[3000, 0] = np.nan
+        return ref, block
+
+    monkeypatch.setattr(AssemblyRun, "reference_block", poisoned)
+    code = main([str(CLOSED), "--iterations", "3", "--learning", "none", "--out", str(tmp_path)])
+    assert code == 1
+    err = capsys.readouterr().err
+    # Controller time: 2 s hold + cycle 1 + 3 s.
+    assert ("error: cycle 2 stopped: 3.000 s into the cycle, controller: fmi2SetReal(q_ref, dq_ref, "
+            "ddq_ref) returned Error at t = 15.0000 s: fmi2SetReal: q_ref[1] = nan is not a finite "
+            "number") in err
+    (run_dir,) = run_dirs(tmp_path)
+    assert read_topic_counts(run_dir / "cycle-01.mcap")["/joint_states"] == 10001
+    assert read_topic_counts(run_dir / "cycle-02.mcap")["/joint_states"] == 3001  # up to the error
+    assert not (run_dir / "cycle-03.mcap").exists()
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert [c["completed"] for c in summary["cycles"]] == [True, False]
+    assert summary["stopped"].startswith("3.000 s into the cycle, controller: fmi2SetReal(q_ref")

@@ -182,3 +182,16 @@ def test_log_messages_reach_the_instance_that_sent_them():
     assert loud.log.messages[0][0] == 3
     quiet.slave.freeInstance()
     loud.slave.freeInstance()
+
+
+def test_reset_returns_to_start_values_and_initialises_again():
+    inst = FMUInstance(build_fmu("plant", 2), "reset")
+    inst.set_parameters(plant_parameters(two_link_arm(), [0.5, 0.5]))
+    inst.initialize()
+    inst.slave.doStep(0.0, 1e-3)
+    assert inst.get_real("q_link")[0] != 0.0
+    inst.slave.reset()
+    inst.set_parameters(plant_parameters(two_link_arm(), [0.2, -0.1]))
+    inst.initialize()
+    assert inst.get_real("q_link").tolist() == [0.2, -0.1]
+    inst.free()
