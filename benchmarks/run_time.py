@@ -1,0 +1,66 @@
+"""Wall time of the default run and how it splits (a benchmark, not a test).
+
+    python benchmarks/run_time.py [--scenario scenarios/closed_curve.yaml] [--iterations 10]
+
+Runs the scenario as `cycle-runner` does (logs into a temporary folder) and prints
+the time spent building and initialising the FMUs, holding the start pose, in the
+co-simulation step loop, in learning between cycles and in writing the MCAP logs,
+per cycle and in total, with the step loop's cost per step and the logging cost per
+message. A second run without logs gives the floor the logs add to.
+"""
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from cycle_runner.cycle import AssemblyRun
+from cycle_runner.logbook import read_topic_counts
+from cycle_runner.scenario import load_scenario, with_overrides
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def timed_run(scenario, run_dir: Path | None) -> tuple[float, AssemblyRun, list]:
+    t0 = time.perf_counter()
+    run = AssemblyRun(scenario, run_dir, log=run_dir is not None)
+    results = list(run.cycles())
+    run.free()
+    return time.perf_counter() - t0, run, results
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "closed_curve.yaml")
+    ap.add_argument("--iterations", type=int, default=None)
+    args = ap.parse_args()
+    scenario = with_overrides(load_scenario(args.scenario), iterations=args.iterations)
+
+    timed_run(with_overrides(scenario, iterations=1), None)  # FMUs built and cached first
+    with tempfile.TemporaryDirectory() as tmp:
+        total, run, results = timed_run(scenario, Path(tmp))
+        messages = sum(sum(read_topic_counts(r.log_path).values()) for r in results)
+    bare_total, bare, _ = timed_run(scenario, None)
+
+    t = run.times
+    steps = run.steps * len(results)
+    other = total - (t.setup + t.hold + t.cosim + t.learning + t.logging)
+    print(f"{scenario.name}: {len(results)} cycles of {run.steps} steps, law {scenario.controller.law}, "
+          f"learning {scenario.cycle.learning}")
+    print(f"{'part':<22}{'seconds':>9}{'share':>8}")
+    for name, sec in (("setup (FMUs, reference)", t.setup), ("hold", t.hold), ("co-simulation", t.cosim),
+                      ("learning", t.learning), ("logging (MCAP)", t.logging), ("other", other)):
+        print(f"{name:<22}{sec:>9.2f}{100 * sec / total:>7.1f}%")
+    print(f"{'total':<22}{total:>9.2f}")
+    print(f"co-simulation: {1e6 * t.cosim / steps:.1f} us per step")
+    print(f"logging: {messages} messages, {1e6 * t.logging / messages:.1f} us per message, "
+          f"{t.logging / max(t.cosim, 1e-9):.2f}x the co-simulation")
+    print(f"without logs: {bare_total:.2f} s (logs cost {total / bare_total:.2f}x the bare run)")
+    print("per cycle (s): " + ", ".join(
+        f"{r.figures.cycle}: sim {r.seconds['cosim']:.2f} log {r.seconds.get('logging', 0):.2f}"
+        for r in results))
+
+
+if __name__ == "__main__":
+    main()
