@@ -25,6 +25,7 @@
  */
 #include <math.h>
 
+#include "arm_variables.h"
 #include "instance.h"
 
 #define TWO_OVER_PI 0.63661977236758134308
@@ -155,18 +156,9 @@ static int validate(Instance *inst)
 static void derive(Instance *inst)
 {
     ModelData *m = &inst->d.m;
-    ArmParams *a = &m->arm;
 
+    arm_read_variables(&m->arm, inst->d.r);
     for (int i = 0; i < NDOF; ++i) {
-        a->a[i] = R(VR_dh_a + i);
-        a->alpha[i] = R(VR_dh_alpha + i);
-        a->d[i] = R(VR_dh_d + i);
-        a->offset[i] = R(VR_dh_offset + i);
-        a->mass[i] = R(VR_mass + i);
-        for (int c = 0; c < 3; ++c)
-            a->com[i][c] = R(VR_com + 3 * i + c);
-        for (int c = 0; c < 6; ++c)
-            a->inertia[i][c] = R(VR_inertia + 6 * i + c);
         m->motor_inertia[i] = R(VR_motor_inertia + i);
         m->motor_viscous[i] = R(VR_motor_viscous + i);
         m->motor_coulomb[i] = R(VR_motor_coulomb + i);
@@ -174,8 +166,6 @@ static void derive(Instance *inst)
         m->mpc_kd[i] = R(VR_mpc_kd + i);
         m->tau_max[i] = R(VR_tau_max + i);
     }
-    for (int c = 0; c < 3; ++c)
-        a->gravity[c] = R(VR_gravity + c);
 
     m->law = I(VR_law);
     m->inv_coulomb_velocity = 1.0 / R(VR_coulomb_velocity);

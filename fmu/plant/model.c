@@ -12,6 +12,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "arm_variables.h"
 #include "instance.h"
 
 #define PI 3.14159265358979323846264338327950
@@ -285,16 +286,8 @@ static int load_parameters(Instance *inst)
         return bad;
 
     m->rigid = B(VR_rigid) != 0;
+    arm_read_variables(&m->arm, inst->d.r);
     for (i = 0; i < NDOF; i++) {
-        m->arm.a[i] = R(VR_dh_a + i);
-        m->arm.alpha[i] = R(VR_dh_alpha + i);
-        m->arm.d[i] = R(VR_dh_d + i);
-        m->arm.offset[i] = R(VR_dh_offset + i);
-        m->arm.mass[i] = R(VR_mass + i);
-        for (k = 0; k < 3; k++)
-            m->arm.com[i][k] = R(VR_com + 3 * i + k);
-        for (k = 0; k < 6; k++)
-            m->arm.inertia[i][k] = R(VR_inertia + 6 * i + k);
         m->stiffness[i] = R(VR_stiffness + i);
         m->spring_damping[i] = R(VR_spring_damping + i);
         m->motor_inertia[i] = R(VR_motor_inertia + i);
@@ -321,7 +314,6 @@ static int load_parameters(Instance *inst)
         bad += need_positive(inst, VR_tau_max + i);
     }
     for (k = 0; k < 3; k++) {
-        m->arm.gravity[k] = R(VR_gravity + k);
         m->tool_point[k] = R(VR_tool_point + k);
         m->contact_point[k] = R(VR_contact_point + k);
     }
