@@ -3,8 +3,10 @@ global state, independent instances, FMU state save/restore, call-order and
 input checks returning FMI errors with a log message."""
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -195,3 +197,32 @@ def test_reset_returns_to_start_values_and_initialises_again():
     inst.initialize()
     assert inst.get_real("q_link").tolist() == [0.2, -0.1]
     inst.free()
+
+
+def test_sources_in_the_archive_rebuild_with_fmpys_builder(tmp_path):
+    """An importer can compile the FMU from its sources/ alone (fmpy's CMake build)."""
+    from fmpy import extract
+    from fmpy.build import build_platform_binary
+
+    built = build_fmu("controller", 2)
+    unzipped = Path(extract(str(built.path), unzipdir=str(tmp_path / "fmu")))
+    library = unzipped / "binaries" / "linux64" / "CycleRunnerController.so"
+    library.unlink()
+    build_platform_binary(str(unzipped.resolve()))
+    assert library.is_file()
+    # The rebuilt binary runs the same law to the same numbers.
+    rebuilt = dataclasses.replace(built, path=tmp_path / "rebuilt.fmu")
+    with zipfile.ZipFile(rebuilt.path, "w") as z:
+        for p in unzipped.rglob("*"):
+            if p.is_file():
+                z.write(p, p.relative_to(unzipped).as_posix())
+    results = []
+    for fmu in (built, rebuilt):
+        ctrl = FMUInstance(fmu, "rebuild")
+        ctrl.set_parameters(controller_parameters(two_link_arm(), LAWS["fastsmc"], {"lambda": 5.0}))
+        ctrl.initialize()
+        ctrl.set_parameters({"q": [0.4, 0.6], "q_ref": [0.5, 0.5], "dq_ref": [0.1, -0.2]})
+        ctrl.slave.doStep(0.0, 1e-3)
+        results.append(ctrl.get_real("tau"))
+        ctrl.free()
+    assert np.allclose(results[0], results[1], rtol=1e-12, atol=0)

@@ -13,7 +13,9 @@
 #define ARM_H
 
 #ifndef NDOF
-#error "NDOF must be defined (-DNDOF=n)"
+/* Inside an FMU's sources the generated variables fix the number of joints, so
+ * an importer can rebuild it (e.g. `fmpy compile`) without -DNDOF. */
+#include "variables.h"
 #endif
 
 typedef struct {
