@@ -27,7 +27,7 @@ from .record import CycleRecord
 from .learning import CycleObservation, Learner, make_learner
 from .robot import ArmModel, point_jacobian
 from .scenario import ClosedCurve, JointTrajectory, Scenario
-from .stiffness import predeflected_reference
+from .stiffness import predeflected_reference, torque_residual_disturbance
 from .trajectory import (JointOffset, JointReference, TrajectoryError, cartesian_reference,
                          joint_expression_reference, make_curve)
 from .uncertainty import perturbed_arm
@@ -209,8 +209,13 @@ class AssemblyRun:
         noise = self.scenario.cycle.tool_sensor_noise
         if noise > 0:
             tool = tool + self.sensor_rng.normal(0.0, noise, tool.shape)
+        disturbance = rec.disturbance[:N]
+        if self.scenario.controller.law == "mpc":
+            # The MPC baseline estimates no disturbance: take it from the torque residual of
+            # the nominal model along the encoder path instead.
+            disturbance = torque_residual_disturbance(self.nominal, self.step, rec.q[:N], rec.tau[:N])
         return CycleObservation(rec.t[:N], rec.q_ref[:N], rec.q[:N], tool, rec.tool_ref[:N],
-                                rec.disturbance[:N], rec.tau[:N], push, cycle)
+                                disturbance, rec.tau[:N], push, cycle)
 
     def cycles(self) -> Iterator[CycleResult]:
         """Run the scenario's cycles one by one, yielding each as it finishes; between

@@ -61,6 +61,14 @@ controller:
       lambda: 150.0
       smc_k: 200.0
       smc_phi: 0.4      # h k / phi <= 1.6 does not hold on the elastic arm (DESIGN 4)
+  # MPC baseline: unconstrained receding-horizon gain on the feedback-linearised joint error
+  # (1 s horizon); weights set for a ~9 Hz loop, below the 16-54 Hz link modes. It has no
+  # disturbance estimate, so the push bends it further than the sliding-mode laws.
+  mpc:
+    horizon: 1000
+    q_weight: 1.0e7
+    qd_weight: 1.0e3
+    r_weight: 1.0
 
 cosim:
   step: 0.001
