@@ -88,3 +88,17 @@ def test_push_variation_floor_bounds_what_between_cycle_learning_leaves(runs):
     frac = fractions(figures)[2:]
     rel_change = (floor / figures[0].tool_rms)[2:]
     assert np.corrcoef(frac, rel_change)[0, 1] > 0.8
+
+
+@pytest.mark.parametrize("name", ["rounded_rectangle", "figure_eight"])
+def test_other_shipped_curves_run_and_learn(name):
+    s = with_overrides(load_scenario(SCENARIO.with_name(f"{name}.yaml")), iterations=3)
+    run = AssemblyRun(s, None, log=False)
+    try:
+        figures = [r.figures for r in run.cycles()]
+    finally:
+        run.free()
+    # The push bends the uncorrected cycle off by millimetres; S then ILC take most of it.
+    assert 1e-3 < figures[0].tool_rms < 3e-3
+    assert figures[2].tool_rms < 0.1 * figures[0].tool_rms
+    assert figures[2].closure_gap < 0.5e-3
