@@ -125,6 +125,10 @@ def cmd_validate(args) -> int:
     for path in args.paths:
         fmu_paths = []
         if path.suffix == ".fmu":
+            if not path.is_file():
+                print(f"error: {path}: no such FMU file", file=sys.stderr)
+                worst = max(worst, 2)
+                continue
             fmu_paths = [path]
         else:
             s = _load(path)
@@ -141,7 +145,7 @@ def cmd_validate(args) -> int:
                 continue
         for f in fmu_paths:
             problems = validate(f)
-            print(f"{f}: " + ("fmpy validate: no problems" if not problems else f"{len(problems)} problems"))
+            print(f"{f}: fmpy validate: " + (f"{len(problems)} problem(s)" if problems else "no problems"))
             for problem in problems:
                 print(f"  {problem}")
             if problems:
