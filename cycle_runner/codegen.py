@@ -50,6 +50,7 @@ def variables_header(model: ModelVariables, guid: str) -> str:
     lines.append("")
     for k, c in enumerate(CAUSALITIES):
         lines.append(f"#define CAUSALITY_{c.upper()} {k}")
+    lines.append(f"#define CAUSALITY_TUNABLE_PARAMETER {len(CAUSALITIES)}")
     lines.append("")
     for v in model.variables:
         first = next(s for s in scalars if s.base == v.name)
@@ -92,7 +93,8 @@ def variables_source(model: ModelVariables) -> str:
     out.append(table("int", "BOOLEAN_START", [start(s) for s in by_type["Boolean"]], "0"))
     out.append(table("char *const", "STRING_START", [start(s) for s in by_type["String"]], '""'))
     for t in TYPES:
-        caus = [str(CAUSALITIES.index(s.causality)) for s in by_type[t]]
+        caus = [str(len(CAUSALITIES) if s.variability == "tunable" else CAUSALITIES.index(s.causality))
+                for s in by_type[t]]
         out.append(table("unsigned char", f"{t.upper()}_CAUSALITY", caus, "0"))
         out.append(table("char *const", f"{t.upper()}_NAME", [_c_string(s.name) for s in by_type[t]], '""'))
     out.append("")

@@ -262,8 +262,7 @@ class CoSimulation:
         if plant_block.shape[0] < steps + 1 or ctrl_block.shape[0] < steps:
             raise ValueError("blocks are too small for the run")
         if restore_plant:
-            self.plant.set_state(self._plant_start_state)
-            self.plant_steps = 0
+            self.restart_plant()
         p, c = self.plant, self.controller
         cp, cc = p.component, c.component
         get_p, set_p, step_p = p.c_get_real, p.c_set_real, p.c_do_step
@@ -348,6 +347,11 @@ class CoSimulation:
             self.controller_steps = kc0 + k
             self.plant_steps = kp0 + k
         return steps
+
+    def restart_plant(self) -> None:
+        """Put the plant back in its initial state, at plant time 0."""
+        self.plant.set_state(self._plant_start_state)
+        self.plant_steps = 0
 
     def save_state(self) -> tuple:
         """A snapshot of both FMUs and the clocks, for restore_state."""

@@ -229,8 +229,12 @@ class AssemblyRun:
             ref, block = self.reference_block(correction)
             force = self.force_shape * self.pushes[i]
             error = None
+            # Every cycle starts from the same plant state; its torque noise is drawn afresh.
+            self.sim.restart_plant()
+            self.plant.set_parameters({"noise_seed": self.scenario.disturbances.noise_seed + cycle})
             try:
-                steps_done = self.sim.run(block, force, self.plant_block, self.ctrl_block)
+                steps_done = self.sim.run(block, force, self.plant_block, self.ctrl_block,
+                                          restore_plant=False)
             except CosimError as e:
                 # The FMU's own clock runs on over the hold and earlier cycles; say where in
                 # this cycle it stopped too.

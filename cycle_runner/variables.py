@@ -34,6 +34,7 @@ class Variable:
     start: Start = None
     unit: str = ""
     description: str = ""
+    tunable: bool = False  # a parameter the importer may change between steps
 
     @property
     def size(self) -> int:
@@ -42,7 +43,7 @@ class Variable:
     @property
     def variability(self) -> str:
         if self.causality == "parameter":
-            return "fixed"
+            return "tunable" if self.tunable else "fixed"
         if self.type == "Real" and self.causality in ("input", "output", "local"):
             return "continuous"
         return "discrete"
@@ -172,7 +173,9 @@ def plant_variables(n: int) -> ModelVariables:
         Variable("torque_error_shape", "Integer", "parameter", (), 1, "",
                  "p(t): 0 none, 1 sin(2 pi t / T), 2 sin^2 pulse of given width every T"),
         Variable("encoder_counts", "Integer", "parameter", (), 0, "", "encoder counts per revolution, 0 = exact"),
-        Variable("noise_seed", "Integer", "parameter", (), 1, "", "seed of the torque noise"),
+        Variable("noise_seed", "Integer", "parameter", (), 1, "",
+                 "seed of the torque noise; tunable: a new value reseeds it at the next step",
+                 tunable=True),
         Variable("tau", "Real", "input", (n,), 0.0, "N.m", "commanded motor torque"),
         Variable("F_contact", "Real", "input", (3,), 0.0, "N", "contact force in the base frame"),
         Variable("q", "Real", "output", (n,), None, "rad", "motor-side angle (encoder)"),

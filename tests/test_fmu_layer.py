@@ -226,3 +226,26 @@ def test_sources_in_the_archive_rebuild_with_fmpys_builder(tmp_path):
         results.append(ctrl.get_real("tau"))
         ctrl.free()
     assert np.allclose(results[0], results[1], rtol=1e-12, atol=0)
+
+
+def test_tunable_noise_seed_reseeds_while_fixed_parameters_refuse_after_init():
+    plant = FMUInstance(build_fmu("plant", 2), "tunable")
+    plant.set_parameters(plant_parameters(two_link_arm(), [0.5, 0.5], torque_noise=0.1, noise_seed=5))
+    plant.initialize()
+    start = plant.get_state()
+
+    def noise(seed):
+        plant.set_state(start)
+        plant.set_parameters({"noise_seed": seed})
+        out = []
+        for k in range(3):
+            plant.slave.doStep(k * 1e-3, 1e-3)
+            out.append(plant.get_real("tau_error")[0])
+        return out
+
+    assert noise(5) == noise(5)
+    assert noise(6) != noise(5)
+    with pytest.raises(CosimError) as err:
+        plant.set_parameters({"substeps": 8})
+    assert "substeps (fixed parameter) cannot be set in this state" in str(err.value)
+    plant.free()

@@ -92,10 +92,12 @@ static void set_start_values(Instance *inst)
     inst->d.time = 0.0;
 }
 
-/* May a variable of this causality be set in the instance's current state? */
+/* May a variable of this causality be set in the instance's current state?
+ * Inputs and tunable parameters always (where setting is allowed at all);
+ * fixed parameters only before initialization ends. */
 static int settable(const Instance *inst, unsigned char causality)
 {
-    if (causality == CAUSALITY_INPUT) return 1;
+    if (causality == CAUSALITY_INPUT || causality == CAUSALITY_TUNABLE_PARAMETER) return 1;
     if (causality == CAUSALITY_PARAMETER)
         return inst->d.state & (STATE_INSTANTIATED | STATE_INITIALIZATION);
     return 0;
@@ -104,7 +106,8 @@ static int settable(const Instance *inst, unsigned char causality)
 static const char *causality_name(unsigned char c)
 {
     switch (c) {
-    case CAUSALITY_PARAMETER: return "parameter";
+    case CAUSALITY_PARAMETER: return "fixed parameter";
+    case CAUSALITY_TUNABLE_PARAMETER: return "tunable parameter";
     case CAUSALITY_INPUT: return "input";
     case CAUSALITY_OUTPUT: return "output";
     default: return "local";

@@ -355,7 +355,8 @@ static int load_parameters(Instance *inst)
     }
     bad += need_nonnegative(inst, VR_torque_noise);
     m->noise_std = R(VR_torque_noise);
-    m->rng = (uint64_t)(int64_t)I(VR_noise_seed);
+    m->noise_seed = I(VR_noise_seed);
+    m->rng = (uint64_t)(int64_t)m->noise_seed;
     m->has_spare = 0;
     m->spare = 0.0;
     return bad;
@@ -410,6 +411,12 @@ fmi2Status model_do_step(Instance *inst, double t, double h)
     const double hs = h / m->substeps;
     int s, j;
 
+    if (I(VR_noise_seed) != m->noise_seed) {
+        /* noise_seed is tunable: the importer reseeds the noise, e.g. per assembly cycle
+         * after restoring the start state, so the noise does not repeat. */
+        m->noise_seed = I(VR_noise_seed);
+        m->rng = (uint64_t)(int64_t)m->noise_seed;
+    }
     for (j = 0; j < 3; j++)
         F[j] = R(VR_F_contact + j);
     actuator(inst, t, 1, u);

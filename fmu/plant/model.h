@@ -41,6 +41,7 @@ typedef struct {
     /* ---- state ---- */
     double x[PLANT_NX];            /* q_l, q_l', q_m, q_m' */
     uint64_t rng;                  /* splitmix64 state of the torque noise */
+    int noise_seed;                /* the seed rng was last started from */
     int has_spare;                 /* Box-Muller makes normals in pairs */
     double spare;
 } ModelData;
