@@ -142,7 +142,8 @@ class AssemblyRun:
         self.sensor_rng = np.random.default_rng(s.uncertainty.seed + 1000)
         self.log_enabled = log and s.logging.enabled
         self.run_dir = run_dir
-        self.log_time_origin_ns = 0
+        # One origin for every cycle of the run (its start, whole seconds) so Foxglove overlays them.
+        self.log_time_origin_ns = int(time.time()) * 1_000_000_000
         self.times.setup = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ pieces
