@@ -37,14 +37,16 @@ Topics (schema names; all JSON, schema encoding ``jsonschema``)::
 
 Numeric rate: every step (``numeric_rate_hz=None``) or decimated; scene rate: ``scene_rate_hz``
 (default 50 Hz). Decimated topics take rows ``0, s, 2s, ...`` plus the last row.
-Non-finite values are written as ``null`` in the project topics (their schemas allow it;
-JSON has no NaN) and the scene-rate rows holding them are skipped (Foxglove's schemas need
-numbers); a /log warning says so.
+Non-finite values are left out of the project topics' messages (the key is absent: JSON has
+no NaN, and Foxglove Studio 1.48's JSON-schema reader rejects a ``["number", "null"]`` type, so
+the schemas say ``"number"`` and do not require the numeric fields) and the scene-rate rows
+holding them are skipped (Foxglove's schemas need numbers); a /log warning says so.
 """
 from __future__ import annotations
 
 import json
 import math
+import re
 import os
 import time
 from dataclasses import dataclass, field
@@ -99,22 +101,30 @@ CONTROLLER_FIELDS = (
 _TIME = {"type": "object", "title": "time", "required": ["sec", "nsec"],
          "properties": {"sec": {"type": "integer", "minimum": 0},
                         "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}}
-_NUM = {"type": ["number", "null"]}
+# One type name per field: Foxglove Studio 1.48 turns the schema into its datatypes and fails the
+# whole topic on a type list such as ["number", "null"]. Numeric fields are not required: a
+# non-finite value is left out of the message (see _drop_nulls).
+_NUM = {"type": "number"}
 
 
 def _vec(desc: str) -> dict:
-    return {"type": "object", "description": desc, "required": ["x", "y", "z"],
+    return {"type": "object", "description": desc, "required": [],
             "properties": {k: _NUM for k in "xyz"}}
 
 
 def _obj(title: str, desc: str, props: dict) -> dict:
     return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title,
-            "description": desc, "type": "object", "required": list(props), "properties": props}
+            "description": desc, "type": "object", "required": _required(props), "properties": props}
+
+
+def _required(props: dict) -> list[str]:
+    """Every field but the numbers (absent where the simulation produced NaN/inf)."""
+    return [k for k, v in props.items() if v is not _NUM]
 
 
 def _joint_list(fields_: Sequence[str], extra: dict | None = None) -> dict:
     props = {"name": {"type": "string"}, **{f: _NUM for f in fields_}, **(extra or {})}
-    return {"type": "array", "items": {"type": "object", "required": list(props), "properties": props}}
+    return {"type": "array", "items": {"type": "object", "required": _required(props), "properties": props}}
 
 
 PROJECT_SCHEMAS: dict[str, dict] = {
@@ -123,7 +133,7 @@ PROJECT_SCHEMAS: dict[str, dict] = {
         "Joint states of the arm. position/velocity: motor side (encoders), rad, rad/s; "
         "effort: applied (saturated) torque, N m; link_*: link side; reference*: the controller's "
         "reference (motor side); error = position - reference. energy: plant total energy, J. "
-        "Numbers are null where the simulation produced NaN/inf.",
+        "A number is left out where the simulation produced NaN/inf.",
         {"timestamp": _TIME, "energy": _NUM, "joints": _joint_list([k for k, _ in JOINT_FIELDS])}),
     "cycle_runner.ToolError": _obj(
         "cycle_runner.ToolError",
@@ -361,6 +371,16 @@ def _strs(a: np.ndarray, fmt: str) -> list[str]:
     return out
 
 
+_NULL_FIELD = (re.compile(r',"[A-Za-z_][A-Za-z0-9_]*":null'), re.compile(r'"[A-Za-z_][A-Za-z0-9_]*":null,?'))
+
+
+def _drop_nulls(text: str) -> str:
+    """``text`` (a project message) without its ``"key":null`` members (non-finite numbers)."""
+    if "null" not in text:
+        return text
+    return _NULL_FIELD[1].sub("", _NULL_FIELD[0].sub("", text))
+
+
 def _rows(strs: list[str], k: int):
     """Group a flat list into tuples of k (row by row)."""
     return zip(*[iter(strs)] * k)
@@ -578,6 +598,8 @@ def encode_cycle(record: CycleRecord, arm, cycle_index: int, log_time_origin_ns:
     def emit(topic, rows, texts):
         o = order[topic]
         lts = log_times[rows].tolist() if not isinstance(rows, list) else rows
+        if topic in NUMERIC_TOPICS:
+            texts = map(_drop_nulls, texts)
         msgs.extend((lt, o, topic, s.encode()) for lt, s in zip(lts, texts))
 
     stamps = [stamps_all[k] for k in num_rows.tolist()]

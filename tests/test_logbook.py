@@ -327,8 +327,15 @@ def test_non_finite_values_become_null(tmp_path, arm):
     with open(path, "rb") as f:
         raw = [(c.topic, json.loads(m.data, parse_constant=strict)) for _, c, m in make_reader(f).iter_messages()]
     js = [d for t, d in raw if t == "/joint_states"]
-    assert js[10]["joints"][2]["position"] is None
-    assert js[10]["joints"][2]["error"] is None
+    # left out (Foxglove 1.48 cannot read a nullable number type), the rest of the joint kept
+    assert "position" not in js[10]["joints"][2] and "error" not in js[10]["joints"][2]
+    assert js[10]["joints"][2]["velocity"] == pytest.approx(rec.dq[10, 2], rel=1e-8)
+    assert js[10]["joints"][1]["position"] == pytest.approx(rec.q[10, 1], rel=1e-8)
+    assert all("position" in j for j in js[9]["joints"])
+    with open(path, "rb") as f:
+        schema = {s.name: json.loads(s.data) for s in make_reader(f).get_summary().schemas.values()}
+    s = schema["cycle_runner.JointStates"]
+    assert list(validator_for(s)(s).iter_errors(js[10])) == []
     assert sum(1 for t, _ in raw if t == "/tf") == 3     # rows 0, 40, 59 (20 skipped)
 
 
