@@ -476,6 +476,8 @@ def _relative(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return prel, Rrel
 
 
+# The push arrow: cyan, a hue no link, axis or curve of the scene uses.
+CONTACT_COLOR = (0.1, 0.85, 0.95)
 _COLORS = ((0.25, 0.55, 0.95), (0.95, 0.55, 0.2), (0.3, 0.8, 0.45), (0.85, 0.3, 0.75),
            (0.9, 0.8, 0.25), (0.4, 0.8, 0.9), (0.7, 0.7, 0.7))
 
@@ -706,7 +708,7 @@ def encode_cycle(record: CycleRecord, arm, cycle_index: int, log_time_origin_ns:
         ne = n + 1
         emit("/scene/links", srows, (links_t % ((s,) * ne) for s in sst))
 
-        # /scene/contact: arrow with its head at the tool, along the force; empty when |F| ~ 0
+        # /scene/contact: arrow with its head at the tool, along the force; deleted when |F| ~ 0
         Fs = rec.F_contact[srows]
         Fn = np.linalg.norm(Fs, axis=1)
         on = Fn > 1e-3
@@ -722,11 +724,11 @@ def encode_cycle(record: CycleRecord, arm, cycle_index: int, log_time_origin_ns:
         arrow_vals = np.concatenate([tail, qa, 0.8 * L[:, None], 0.2 * L[:, None]], axis=1)
         arrow_t = ('[{"pose":{"position":{"x":%s,"y":%s,"z":%s},"orientation":{"x":%s,"y":%s,"z":%s,"w":%s}},'
                    '"shaft_length":%s,"shaft_diameter":0.006,"head_length":%s,"head_diameter":0.016,"color":'
-                   + _color((0.95, 0.15, 0.15)).replace("%", "%%") + "}]")
+                   + _color(CONTACT_COLOR).replace("%", "%%") + "}]")
         ent_on = _entity(BASE_FRAME, "contact_force", False, arrows=arrow_t.replace("%s", "\x00")).replace("\x00", "%s")
-        ent_off = _entity(BASE_FRAME, "contact_force", False)
         upd_on = '{"deletions":[],"entities":[' + ent_on + "]}"
-        upd_off = '{"deletions":[],"entities":[' + ent_off + "]}"
+        # No push: the arrow entity is deleted (there is nothing to draw).
+        upd_off = '{"deletions":[{"timestamp":{%s},"type":0,"id":"contact_force"}],"entities":[]}'
 
         def contact_msgs():
             for s, r, o in zip(sst, _rows(_strs(arrow_vals, fmt), 9), on.tolist()):

@@ -120,3 +120,7 @@ def test_3d_panel_draws_the_arm_from_tf(view):
     moved = [abs(stats[0][k]["cx"] - stats[1][k]["cx"]) + abs(stats[0][k]["cy"] - stats[1][k]["cy"])
              for k in ("link3", "link4")]
     assert min(moved) > 10, moved
+    # the push arrow (/scene/contact, cyan) is drawn during the push (6 s), not before it (2 s);
+    # measured 470 pixels at 6 s, a few anti-aliased edge pixels at 2 s
+    assert stats[0]["contact"]["count"] < 20, stats[0]["contact"]
+    assert stats[1]["contact"]["count"] > 200, stats[1]["contact"]

@@ -295,8 +295,10 @@ def test_link_entities_end_at_their_frame_origins(logged, arm):
 def test_contact_arrow_and_path(logged):
     _, rec, _, msgs = logged
     contact = [m[3] for m in msgs if m[0] == "/scene/contact"]
-    arrows = [len(u["entities"][0]["arrows"]) for u in contact]
+    arrows = [len(u["entities"][0]["arrows"]) if u["entities"] else 0 for u in contact]
     assert arrows == [0] * 8 + [1] * 3 + [0] * 5        # force on for steps 150..219: frames 160, 180, 200
+    # without a push the arrow entity is deleted, not sent empty
+    assert [u["deletions"][0]["id"] for u in contact if not u["entities"]] == ["contact_force"] * 13
     a = contact[8]["entities"][0]["arrows"][0]
     assert a["shaft_length"] + a["head_length"] == pytest.approx(20.0 * 0.005)
     path = [m[3] for m in msgs if m[0] == "/scene/path"]
