@@ -292,13 +292,14 @@ def _finish(run, results, run_dir, scenario) -> None:
              "step": run.step, "pushes": run.pushes[:len(results)].tolist(),
              "wall_time": vars(run.times), "stopped": next((r.error for r in results if r.error), None),
              "logs": [str(r.log_path) if r.log_path else None for r in results]}
-    extra["push_variation_floor"] = push_variation_floor(run.pushes[:len(results)],
-                                                         figures[0].tool_rms).tolist()
+    floor = push_variation_floor(run.pushes[:len(results)], figures[0].tool_rms)
+    extra["push_variation_floor"] = floor.tolist()
     write_summary(run_dir, scenario.name, figures, extra)
     first, last = results[0].record, results[-1].record
     plot_summary(run_dir / "summary.png", figures, run.reference.x, first.tool[:first.steps_done],
                  last.tool[:last.steps_done],
-                 f"{scenario.name}: law {scenario.controller.law}, learning {scenario.cycle.learning}")
+                 f"{scenario.name}: law {scenario.controller.law}, learning {scenario.cycle.learning}",
+                 floor if scenario.disturbances.contact is not None else None)
 
 
 def _print_table(header, rows, title: str = "") -> None:

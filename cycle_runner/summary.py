@@ -43,9 +43,10 @@ def _jsonable(x):
 
 
 def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndarray,
-                 first_path: np.ndarray, last_path: np.ndarray, title: str) -> Path:
-    """Tool RMS error and closure gap per cycle, and the traced tool path of the first
-    and last cycle over the reference (top view, mm)."""
+                 first_path: np.ndarray, last_path: np.ndarray, title: str,
+                 floor: np.ndarray | None = None) -> Path:
+    """Tool RMS error (with the push-variation floor) and closure gap per cycle, and the
+    traced tool path of the first and last cycle over the reference (top view, mm)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -55,6 +56,8 @@ def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndar
     ax = axes[0]
     ax.plot(cycles, [f.tool_rms * 1e3 for f in figures], "o-", label="tool RMS error")
     ax.plot(cycles, [f.tool_max * 1e3 for f in figures], "s--", alpha=0.6, label="tool max error")
+    if floor is not None and len(cycles) > 1:
+        ax.plot(cycles[1:], np.asarray(floor)[1:] * 1e3, "k:", label="push-variation floor")
     ax.set_xlabel("cycle")
     ax.set_ylabel("mm")
     ax.set_yscale("log")
