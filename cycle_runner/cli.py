@@ -11,7 +11,6 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-import numpy as np
 
 from . import __version__
 from .variables import LAWS

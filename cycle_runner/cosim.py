@@ -324,7 +324,7 @@ class CoSimulation:
                         self._fail(p, "fmi2DoStep", t_p, status, k)
                     status = get_c(cc, vr_cout, n_cout, crow)
                     if status > 1:
-                        self._fail(c, "fmi2GetReal", t_c + h, status, k)
+                        self._fail(c, "fmi2GetReal", t_c + h_c, status, k)
                     held = crow + tau_off
                 else:
                     status = step_c(cc, t_c, h_c, 1)
@@ -332,7 +332,7 @@ class CoSimulation:
                         self._fail(c, "fmi2DoStep", t_c, status, k)
                     status = get_c(cc, vr_cout, n_cout, crow)
                     if status > 1:
-                        self._fail(c, "fmi2GetReal", t_c + h, status, k)
+                        self._fail(c, "fmi2GetReal", t_c + h_c, status, k)
                     status = set_p(cp, vr_tau, n_tau, crow + tau_off)
                     if status > 1:
                         self._fail(p, "fmi2SetReal(tau)", t_p, status, k)
@@ -341,7 +341,7 @@ class CoSimulation:
                         self._fail(p, "fmi2DoStep", t_p, status, k)
                 status = get_p(cp, vr_pout, n_pout, prow + p_stride)
                 if status > 1:
-                    self._fail(p, "fmi2GetReal", t_p + h, status, k)
+                    self._fail(p, "fmi2GetReal", t_p + h_p, status, k)
             k = steps
         finally:
             self.controller_steps = kc0 + k

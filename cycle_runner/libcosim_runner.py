@@ -151,7 +151,7 @@ class LibcosimSystem:
             raise ValueError("plant and controller are built for different numbers of joints")
         if precheck:
             _precheck(controller, plant, controller_parameters, plant_parameters)
-        self.ndof = n = plant.ndof
+        self.ndof = plant.ndof
         self.step_ns = int(step_ns)
         self.controller, self.plant = controller, plant
         self.execution = ex = CosimExecution.from_step_size(self.step_ns)

@@ -45,7 +45,6 @@ holding them are skipped (Foxglove's schemas need numbers); a /log warning says 
 from __future__ import annotations
 
 import json
-import math
 import re
 import os
 import time

@@ -8,9 +8,8 @@ t_k = k h, k = 0..N-1, N = T / h; the sample at t = T is the sample at t = 0
 from __future__ import annotations
 
 import ast
-import math
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from scipy import signal

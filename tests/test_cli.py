@@ -3,7 +3,6 @@ malformed scenarios, a run killed mid-cycle, build and validate."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -68,7 +68,6 @@ def test_ilc_on_the_push_deflection_leaves_the_q_floor(ref):
 
 
 def test_q_filter_is_zero_phase(ref):
-    h = ref.step
     t = ref.t
     learner = IlcLearner(ARM, ref)
     f = 1.0                                                   # Hz, below the 3 Hz cutoff
