@@ -254,6 +254,9 @@ def _run_one(scenario, log: bool, label: str | None):
                   f"{f.encoder_error_at_tool * 1e3:.4f}", f"{f.torque_variation:.1f}",
                   f"{f.saturation_time:.3f}")
                  for f, fl in zip(figs, floor)]
+        if run.corners:  # time to converge after the slowest corner (encoder side, 10 um)
+            header = header + ("corner s",)
+            table = [row + (f"{f.corner_settling_max:.2f}",) for row, f in zip(table, figs)]
         _print_table(header, table, title=f"{scenario.name}: figures per cycle (floor: what the "
                                           "push's change from the previous cycle leaves, "
                                           "as % of cycle 1)")

@@ -22,7 +22,7 @@ from .cosim import CoSimulation, CosimError, FMUInstance
 from .disturbances import contact_force_profile, cycle_push_magnitudes
 from .fmu_parameters import controller_parameters, plant_parameters
 from .fmus import build_fmu
-from .metrics import CycleFigures, cycle_figures
+from .metrics import CycleFigures, corner_windows, cycle_figures
 from .record import CycleRecord
 from .learning import CycleObservation, Learner, make_learner
 from .robot import ArmModel, point_jacobian
@@ -105,6 +105,7 @@ class AssemblyRun:
         # The curve is back at its start after `duration`; the dwell follows.
         closes = s.trajectory.duration if self.closed else s.period
         self.closure_row = int(round(closes / self.step))
+        self.corners = corner_windows(self.reference.x, self.step) if self.closed else []
         contact = s.disturbances.contact
         iterations = s.cycle.iterations
         if contact is not None:
@@ -192,7 +193,7 @@ class AssemblyRun:
         k = rec.steps_done - 1  # control steps
         return cycle_figures(cycle, rec.tool, rec.tool_ref, rec.q[:k], rec.q_ref[:k],
                              self.jacobians[:k], rec.tau[:k], rec.saturated[:k], correction.q,
-                             self.step, push, min(self.closure_row, k), completed)
+                             self.step, push, min(self.closure_row, k), self.corners, completed)
 
     # ------------------------------------------------------------------ the run
 

@@ -66,6 +66,45 @@ def joint_figures(t: np.ndarray, q: np.ndarray, q_ref: np.ndarray, tau: np.ndarr
         steady_torque_variation=total_variation(tau[steady]) / span if steady.sum() > 1 else float("nan"))
 
 
+def path_curvature(x: np.ndarray, step: float) -> np.ndarray:
+    """Curvature of a sampled path, kappa = |x' x x''| / |x'|^3 (1/m).
+
+    x (N, 3) m sampled every `step` s (central differences, periodic ends) -> (N,). Where the
+    path moves slower than 5 % of its top speed (starting, stopping) it is taken as 0: there
+    the sampled direction is rounding noise, not a corner."""
+    d1 = (np.roll(x, -1, axis=0) - np.roll(x, 1, axis=0)) / (2 * step)
+    d2 = (np.roll(x, -1, axis=0) - 2 * x + np.roll(x, 1, axis=0)) / step**2
+    speed = np.linalg.norm(d1, axis=1)
+    moving = speed > 0.05 * max(float(speed.max()), 1e-12)
+    kappa = np.zeros(len(x))
+    kappa[moving] = np.linalg.norm(np.cross(d1[moving], d2[moving]), axis=1) / speed[moving] ** 3
+    return kappa
+
+
+def corner_windows(x_ref: np.ndarray, step: float, min_curvature: float = 50.0) -> list[tuple[int, int]]:
+    """Rows [start, end) where the reference turns tighter than 1 / min_curvature (default 20 mm)."""
+    tight = path_curvature(x_ref, step) > min_curvature
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], tight.astype(int), [0]])))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def corner_settling_times(error: np.ndarray, windows: list[tuple[int, int]], step: float,
+                          tolerance: float = 1e-5) -> list[float]:
+    """Time to converge after each corner: from the corner's start until the error (N,),
+    past its peak in the corner, first falls below `tolerance` again (before the next corner
+    starts); 0 where it never leaves the tolerance, inf where it does not come back. s."""
+    out = []
+    for i, (start, end) in enumerate(windows):
+        stop = windows[i + 1][0] if i + 1 < len(windows) else len(error)
+        if error[start:end].max() < tolerance:
+            out.append(0.0)
+            continue
+        peak = start + int(np.argmax(error[start:end]))
+        below = np.flatnonzero(error[peak:stop] < tolerance)
+        out.append(float((peak - start + below[0]) * step) if below.size else float("inf"))
+    return out
+
+
 @dataclass(frozen=True)
 class CycleFigures:
     """Figures of one assembly cycle (DESIGN section 5)."""
@@ -82,7 +121,10 @@ class CycleFigures:
     saturation_time: float      # s
     correction_rms: float       # rad, RMS of the learning correction applied in this cycle
     push: float                 # N, the push magnitude of this cycle (0 without contact)
+    corner_settling_max: float  # s, the longest time to converge after a corner (0: no corners):
+                                # encoder-side error at the tool back below 10 um
     completed: bool = True
+    corner_settling: tuple[float, ...] = ()  # s, time to converge after each corner
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -91,13 +133,17 @@ class CycleFigures:
 def cycle_figures(cycle: int, tool: np.ndarray, tool_ref: np.ndarray, q: np.ndarray,
                   q_ref: np.ndarray, jacobians: np.ndarray, tau: np.ndarray, saturated: np.ndarray,
                   correction: np.ndarray, step: float, push: float, closure_row: int,
-                  completed: bool = True) -> CycleFigures:
+                  corners: list[tuple[int, int]] = (), completed: bool = True) -> CycleFigures:
     """tool, tool_ref (N+1, 3) with row N the end of the cycle; q, q_ref (N, n);
     jacobians (N, 3, n) tool Jacobians along the reference; tau, saturated (N, n);
-    closure_row the row where the curve is back at its start (before any dwell)."""
+    closure_row the row where the curve is back at its start (before any dwell);
+    corners the reference's corner windows (corner_windows)."""
     err = tool_error(tool, tool_ref)
     e = q - q_ref
     at_tool = np.linalg.norm(np.einsum("kij,kj->ki", jacobians, e), axis=1)
+    # After a corner the controller's own transient is what converges: the encoder-side error
+    # seen at the tool (the push's deflection is not the controller's to remove).
+    settling = tuple(corner_settling_times(at_tool, list(corners), step))
     return CycleFigures(
         cycle=cycle, tool_rms=float(rms(err)), tool_max=float(err.max()),
         closure_gap=float(np.linalg.norm(tool[closure_row] - tool[0])),
@@ -106,7 +152,8 @@ def cycle_figures(cycle: int, tool: np.ndarray, tool_ref: np.ndarray, q: np.ndar
         torque_rms=float(rms(tau)), torque_variation=total_variation(tau),
         saturation_time=float(np.any(saturated > 0.5, axis=1).sum() * step),
         correction_rms=float(rms(correction)) if correction.size else 0.0,
-        push=float(push), completed=completed)
+        push=float(push), corner_settling_max=max(settling, default=0.0), completed=completed,
+        corner_settling=settling)
 
 
 def push_variation_floor(pushes: np.ndarray, first_tool_rms: float) -> np.ndarray:

@@ -11,7 +11,8 @@ import numpy as np
 
 from .metrics import CycleFigures
 
-CSV_COLUMNS = tuple(f.name for f in fields(CycleFigures))
+# One value per cell: the per-corner list stays in summary.json, its maximum is a column.
+CSV_COLUMNS = tuple(f.name for f in fields(CycleFigures) if f.name != "corner_settling")
 
 
 def write_summary(run_dir: Path, scenario_name: str, figures: Sequence[CycleFigures],
@@ -25,7 +26,7 @@ def write_summary(run_dir: Path, scenario_name: str, figures: Sequence[CycleFigu
     tmp.replace(json_path)
     tmp = csv_path.with_suffix(".csv.part")
     with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
+        w = csv.DictWriter(f, fieldnames=CSV_COLUMNS, extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
     tmp.replace(csv_path)
