@@ -10,7 +10,10 @@ import numpy as np
 
 
 def rms(x: np.ndarray, axis=None) -> np.ndarray:
-    """sqrt(mean(x^2)) over `axis`."""
+    """sqrt(mean(x^2)) over `axis`; nan for no samples (a cycle stopped at its first step)."""
+    x = np.asarray(x, float)
+    if x.size == 0:
+        return np.float64("nan")
     return np.sqrt(np.mean(np.square(x), axis=axis))
 
 
@@ -96,6 +99,9 @@ def corner_settling_times(error: np.ndarray, windows: list[tuple[int, int]], ste
     out = []
     for i, (start, end) in enumerate(windows):
         stop = windows[i + 1][0] if i + 1 < len(windows) else len(error)
+        if start >= len(error):  # a cycle that stopped before this corner
+            out.append(float("nan"))
+            continue
         if error[start:end].max() < tolerance:
             out.append(0.0)
             continue
@@ -152,7 +158,8 @@ def cycle_figures(cycle: int, tool: np.ndarray, tool_ref: np.ndarray, q: np.ndar
         torque_rms=float(rms(tau)), torque_variation=total_variation(tau),
         saturation_time=float(np.any(saturated > 0.5, axis=1).sum() * step),
         correction_rms=float(rms(correction)) if correction.size else 0.0,
-        push=float(push), corner_settling_max=max(settling, default=0.0), completed=completed,
+        push=float(push), corner_settling_max=max((x for x in settling if x == x), default=0.0),
+        completed=completed,
         corner_settling=settling)
 
 

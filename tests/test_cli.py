@@ -236,3 +236,23 @@ def test_fmu_error_mid_run_keeps_the_finished_cycles_and_says_where(tmp_path, mo
     summary = json.loads((run_dir / "summary.json").read_text())
     assert [c["completed"] for c in summary["cycles"]] == [True, False]
     assert summary["stopped"].startswith("3.000 s into the cycle, controller: fmi2SetReal(q_ref")
+
+
+def test_fmu_error_at_the_first_step_still_logs_and_summarises(tmp_path, monkeypatch, capsys):
+    from cycle_runner.cycle import AssemblyRun
+    original = AssemblyRun.reference_block
+
+    def poisoned(self, correction):
+        ref, block = original(self, correction)
+        block = block.copy()
+        block[0, 0] = np.nan
+        return ref, block
+
+    monkeypatch.setattr(AssemblyRun, "reference_block", poisoned)
+    scenario = CLOSED.with_name("rounded_rectangle.yaml")  # has corners: figures of no steps
+    assert main([str(scenario), "--out", str(tmp_path)]) == 1
+    assert "error: cycle 1 stopped: 0.000 s into the cycle" in capsys.readouterr().err
+    (run_dir,) = sorted(p for p in (tmp_path / "rounded_rectangle").iterdir())
+    assert read_topic_counts(run_dir / "cycle-01.mcap")["/joint_states"] == 1
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert [c["completed"] for c in summary["cycles"]] == [False]
