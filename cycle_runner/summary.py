@@ -22,7 +22,8 @@ def write_summary(run_dir: Path, scenario_name: str, figures: Sequence[CycleFigu
     json_path, csv_path = run_dir / "summary.json", run_dir / "summary.csv"
     doc = {"scenario": scenario_name, "cycles": rows, **extra}
     tmp = json_path.with_suffix(".json.part")
-    tmp.write_text(json.dumps(doc, indent=2, default=_jsonable))
+    # Strict JSON: a figure that could not be computed (nan) or did not settle (inf) is null.
+    tmp.write_text(json.dumps(_finite_or_null(doc), indent=2, default=_jsonable, allow_nan=False))
     tmp.replace(json_path)
     tmp = csv_path.with_suffix(".csv.part")
     with open(tmp, "w", newline="") as f:
@@ -31,6 +32,16 @@ def write_summary(run_dir: Path, scenario_name: str, figures: Sequence[CycleFigu
         w.writerows(rows)
     tmp.replace(csv_path)
     return json_path, csv_path
+
+
+def _finite_or_null(x):
+    if isinstance(x, dict):
+        return {k: _finite_or_null(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite_or_null(v) for v in x]
+    if isinstance(x, (float, np.floating)) and not np.isfinite(x):
+        return None
+    return x
 
 
 def _jsonable(x):

@@ -254,5 +254,8 @@ def test_fmu_error_at_the_first_step_still_logs_and_summarises(tmp_path, monkeyp
     assert "error: cycle 1 stopped: 0.000 s into the cycle" in capsys.readouterr().err
     (run_dir,) = sorted(p for p in (tmp_path / "rounded_rectangle").iterdir())
     assert read_topic_counts(run_dir / "cycle-01.mcap")["/joint_states"] == 1
-    summary = json.loads((run_dir / "summary.json").read_text())
+    def strict(name):
+        raise ValueError(f"summary.json holds {name}")
+    summary = json.loads((run_dir / "summary.json").read_text(), parse_constant=strict)
     assert [c["completed"] for c in summary["cycles"]] == [False]
+    assert summary["cycles"][0]["joint_rms"] is None  # no control step was taken
