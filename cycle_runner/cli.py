@@ -186,9 +186,8 @@ def _run_one(scenario, log: bool, label: str | None):
     from .scenario import JointTrajectory, ScenarioError
 
     tag = f"[{label}] " if label else ""
-    run_dir = new_run_dir(scenario, None) if log else None
     try:
-        run = AssemblyRun(scenario, run_dir, log=log)
+        run = AssemblyRun(scenario, None, log=log)
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2, None
@@ -198,6 +197,14 @@ def _run_one(scenario, log: bool, label: str | None):
     except CosimError as e:
         print(f"error: initialising the FMUs failed: {e}", file=sys.stderr)
         return 1, None
+    run_dir = None
+    if run.log_enabled:
+        try:
+            run_dir = run.run_dir = new_run_dir(scenario, None)
+        except OSError as e:
+            print(f"error: cannot create the run folder: {e}", file=sys.stderr)
+            run.free()
+            return 1, None
     joint_case = isinstance(scenario.trajectory, JointTrajectory)
     n_cycles = scenario.cycle.iterations
     print(f"{tag}{scenario.name}: {scenario.ndof} joints, law {scenario.controller.law}, "
@@ -232,6 +239,12 @@ def _run_one(scenario, log: bool, label: str | None):
         _finish(run, results, run_dir, scenario)
         run.free()
         return 130, None
+    except OSError as e:  # e.g. the disk filled up while a cycle's log was written
+        done = len(results)
+        where = f"; cycles 1-{done} are complete in {run_dir}" if done else ""
+        print(f"{tag}error: writing the log of cycle {current} failed: {e}{where}", file=sys.stderr)
+        run.free()
+        return 1, None
     _finish(run, results, run_dir, scenario)
     run.free()
     elapsed = time.perf_counter() - started

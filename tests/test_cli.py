@@ -259,3 +259,12 @@ def test_fmu_error_at_the_first_step_still_logs_and_summarises(tmp_path, monkeyp
     summary = json.loads((run_dir / "summary.json").read_text(), parse_constant=strict)
     assert [c["completed"] for c in summary["cycles"]] == [False]
     assert summary["cycles"][0]["joint_rms"] is None  # no control step was taken
+
+
+def test_unwritable_log_folder_is_a_clear_error(tmp_path, capsys):
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("")
+    assert main([str(TWO_LINK), "--out", str(blocker)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: cannot create the run folder: ")
+    assert "Not a directory" in err
