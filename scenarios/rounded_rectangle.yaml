@@ -1,6 +1,7 @@
 # The closed_curve assembly cycle on a rounded rectangle with tight (10 mm) corners: the same arm,
-# push, disturbances and gains; the corners ask for the largest accelerations of the shipped curves
-# (joint 2 touches its torque limit for ~12 ms per cycle).
+# push, disturbances and gains. Entering a corner the path's curvature jumps (line to 10 mm arc),
+# so the reference acceleration steps: the base yaw (joint 1) is commanded past its 6 N m limit for
+# ~12 ms per cycle and the torque's total variation is ~14x the ellipse's.
 name: rounded_rectangle
 description: >-
   4-DOF elastic arm, rounded rectangle 100 x 80 mm with 10 mm corners at z = 0.12 m, the
