@@ -1,6 +1,6 @@
 # The paper's 4-DOF assembly cycle: trace a horizontal ellipse while a human pushes on the tool at
 # the same moment of every cycle; stiffness model, then ILC, between cycles.
-# Values are DESIGN.md sections 3-5 (checked feasible there: peak torque <= 68% of stall).
+# Values are DESIGN.md sections 3-5. Peak torque in cycle 1 is 53 / 48 / 63 / 17 % of the limits.
 name: closed_curve
 description: >-
   4-DOF elastic arm, ellipse at z = 0.12 m, 20 N +/- 2 N push at the tool from 4.8 s to 8.6 s,
