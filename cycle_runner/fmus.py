@@ -20,8 +20,26 @@ from pathlib import Path
 from . import codegen
 from .variables import ModelVariables, controller_variables, plant_variables
 
-FMU_ROOT = Path(__file__).resolve().parent.parent / "fmu"
-DEFAULT_BUILD_DIR = Path(__file__).resolve().parent.parent / "build" / "fmus"
+def _fmu_root() -> Path:
+    """fmu/ of the checkout, or the copy installed as the package data cycle_runner.fmu."""
+    checkout = Path(__file__).resolve().parent.parent / "fmu"
+    if checkout.is_dir():
+        return checkout
+    return Path(__file__).resolve().parent / "fmu"
+
+
+FMU_ROOT = _fmu_root()
+
+def _default_build_dir() -> Path:
+    """build/fmus/ in a checkout; the user's cache folder for an installed package."""
+    checkout = Path(__file__).resolve().parent.parent
+    if (checkout / "fmu").is_dir():
+        return checkout / "build" / "fmus"
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return cache / "cycle-runner" / "fmus"
+
+
+DEFAULT_BUILD_DIR = _default_build_dir()
 KINDS = ("plant", "controller")
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
           "-Wall", "-Wextra", "-Werror"]
@@ -56,8 +74,8 @@ def _fmi2_header_dir() -> Path:
 
 def _source_files(kind: str) -> list[Path]:
     if not FMU_ROOT.is_dir():
-        raise BuildError(f"FMU sources not found at {FMU_ROOT}; install the project with "
-                         "'pip install -e .' from its checkout")
+        raise BuildError(f"FMU sources not found at {FMU_ROOT}; reinstall cycle-runner "
+                         "('pip install .' or 'pip install -e .' from its checkout)")
     files: list[Path] = []
     for folder in ("fmi2", "arm", kind):
         files += sorted(p for p in (FMU_ROOT / folder).iterdir() if p.suffix in (".c", ".h"))
