@@ -231,10 +231,22 @@ class CoSimulation:
             k += m
         return cols
 
-    def initialize(self) -> None:
-        """Initialise both FMUs at t = 0 and keep the plant's initial state."""
+    def initialize(self, reference0: np.ndarray | None = None) -> None:
+        """Initialise both FMUs at t = 0 and keep the plant's initial state.
+
+        The controller's inputs are set before its initialisation ends: the plant's outputs
+        (q, dq) and, if given, the first reference row [q_ref, dq_ref, ddq_ref] (3n,), so its
+        initial tau is the one for the start pose (Jacobi coupling holds it over step 1)."""
         self.plant.initialize(0.0)
-        self.controller.initialize(0.0)
+        c = self.controller
+        c._guard("fmi2SetupExperiment", 0.0, lambda: c.slave.setupExperiment(startTime=0.0))
+        c._guard("fmi2EnterInitializationMode", 0.0, c.slave.enterInitializationMode)
+        c.set_parameters({"q": self.plant.get_real("q"), "dq": self.plant.get_real("dq")})
+        if reference0 is not None:
+            n = self.ndof
+            r = np.asarray(reference0, float)
+            c.set_parameters({"q_ref": r[:n], "dq_ref": r[n:2 * n], "ddq_ref": r[2 * n:]})
+        c._guard("fmi2ExitInitializationMode", 0.0, c.slave.exitInitializationMode)
         self._plant_start_state = self.plant.get_state()
         self.controller_steps = 0
         self.plant_steps = 0

@@ -137,7 +137,8 @@ class AssemblyRun:
             gains.update({"mpc_kp": np.full(n, kp), "mpc_kd": np.full(n, kd)})
         self.controller.set_parameters(controller_parameters(self.nominal, s.controller.law_code, gains))
         self.sim = CoSimulation(self.controller, self.plant, self.step, s.cosim.coupling)
-        self.sim.initialize()
+        p0 = self.predeflected
+        self.sim.initialize(np.concatenate([p0.q[0], p0.dq[0], p0.ddq[0]]))
         self.plant_block, self.ctrl_block = self.sim.allocate(N)
         self.learner = self._make_learner()
         self.sensor_rng = np.random.default_rng(s.uncertainty.seed + 1000)

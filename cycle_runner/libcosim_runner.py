@@ -233,6 +233,12 @@ class LibcosimSystem:
             raise ValueError("force must be (N, 3)")
         if self.buffer_steps and steps > self.buffer_steps:
             raise ValueError(f"the observer buffers {self.buffer_steps} steps, {steps} asked")
+        # The first reference row as the controller's initial inputs, as the fmpy master
+        # gives them: its initial tau (held over step 1 by the Jacobi coupling) is then the
+        # one for the start pose.
+        n_ = self.ndof
+        self._set_initial(self.i_ctrl, self.controller, {
+            "q_ref": reference[0, :n_], "dq_ref": reference[0, n_:2 * n_], "ddq_ref": reference[0, 2 * n_:]})
         set_real, step = self._set_real, self._step
         ex, man, ic, ip = self._ex_ptr, self._man_ptr, self.i_ctrl, self.i_plant
         vr_ref, n_ref = self._vr_ref.ctypes.data, len(self._vr_ref)

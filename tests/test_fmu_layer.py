@@ -249,3 +249,28 @@ def test_tunable_noise_seed_reseeds_while_fixed_parameters_refuse_after_init():
         plant.set_parameters({"substeps": 8})
     assert "substeps (fixed parameter) cannot be set in this state" in str(err.value)
     plant.free()
+
+
+def test_outputs_can_be_read_in_initialization_mode():
+    """FMI 2.0 initial unknowns: the outputs follow the parameters and inputs already in
+    initialization mode, so a master can propagate them before the first step."""
+    plant = FMUInstance(build_fmu("plant", 2), "init-outputs")
+    plant.set_parameters(plant_parameters(two_link_arm(), [0.5, 0.5]))
+    plant.slave.setupExperiment(startTime=0.0)
+    plant.slave.enterInitializationMode()
+    assert plant.get_real("q").tolist() == [0.5, 0.5]          # rigid: motor = link angle
+    assert plant.get_real("tool")[0] == pytest.approx(np.cos(0.5) + np.cos(1.0))
+    plant.slave.exitInitializationMode()
+    ctrl = FMUInstance(build_fmu("controller", 2), "init-tau")
+    ctrl.set_parameters(controller_parameters(two_link_arm(), LAWS["smc"], {}))
+    ctrl.slave.setupExperiment(startTime=0.0)
+    ctrl.slave.enterInitializationMode()
+    ctrl.set_parameters({"q": [0.5, 0.5], "q_ref": [0.5, 0.5]})
+    from cycle_runner.robot import gravity_torque
+    # at rest on the reference, tau is the nominal gravity torque at q, for the q just set
+    assert np.abs(ctrl.get_real("tau") - gravity_torque(two_link_arm(), np.array([0.5, 0.5]))).max() < 1e-9
+    ctrl.set_parameters({"q": [0.2, -0.4], "q_ref": [0.2, -0.4]})
+    assert np.abs(ctrl.get_real("tau") - gravity_torque(two_link_arm(), np.array([0.2, -0.4]))).max() < 1e-9
+    ctrl.slave.exitInitializationMode()
+    plant.free()
+    ctrl.free()

@@ -10,11 +10,11 @@ CoSimulation(coupling='jacobi'). What the two do identically (each checked
 below, bit for bit):
 
 - the tau the plant holds over its first step is the controller's tau after
-  fmi2ExitInitializationMode, evaluated with its inputs at their start values
-  (q = dq = 0, reference 0): G0(q = 0) = (19.62, 4.905) N.m, not a torque at
-  the plant's q0. The master reads it after initialize(); libcosim transfers
-  it after its start_simulation (the plant's outputs read in initialisation
-  mode are their start values 0, so the controller sees q = 0 there too).
+  initialisation, evaluated at the plant's start outputs (which the FMUs compute
+  on demand in initialisation mode) and the first reference row: the master sets
+  them before the controller leaves initialisation; libcosim transfers the
+  plant's outputs during its initialisation and takes the reference row as
+  initial values. It equals Gauss-Seidel's tau at t = 0.
 - reference row k (the sample at t_k) reaches the controller before its step
   from t_k: set by the master before fmi2DoStep, applied by libcosim's
   override manipulator at step_commencing of macro-step k.
@@ -22,14 +22,14 @@ below, bit for bit):
 The time grid is the same too: both count time in whole nanoseconds and
 hand the FMUs t_k = (k h_ns) / 1e9 and h_k = t_{k+1} - t_k. (With t_k = k h
 instead, t_k differs by one ulp at 13 % of the 1 ms steps and h_k at 99.7 %,
-which SMC's boundary-layer gain of 1600 s^-2 grows to 3.8e-9 rad over 20 s.)
+which SMC's boundary-layer gain of 1600 s^-2 grows to ~1e-11 rad in 2.5 s.)
 So the two engines agree bit for bit, at 1 ms and at 2^-9 s, for every law;
 an fmpy Jacobi loop on the nanosecond grid reproduces both, and the same loop
 on the k h grid shows the difference such a master would make.
 
 Gauss-Seidel vs Jacobi in the master (FASTSMC, same case): max |dq| =
-1.086e-3 rad, at t = 0.19 s while the error transient decays; after 2 s it is
-below 6.1e-5 rad. Asserted in (5e-4, 2e-3) and < 1e-4 after 2 s.
+3.2e-4 rad while the start transient decays; after 2 s 3.1e-5 rad. Asserted in
+(1e-4, 1e-3) and < 1e-4 after 2 s.
 """
 from __future__ import annotations
 
@@ -74,10 +74,11 @@ def master(case, law: str, coupling: str, steps: int, h: float):
         p.set_parameters(case["pp"])
         c.set_parameters(case["cp"][law])
         sim = CoSimulation(c, p, h, coupling=coupling)
-        sim.initialize()
+        ref = reference(steps, h)
+        sim.initialize(ref[0])
         held = c.get_real("tau")
         pb, cb = sim.allocate(steps)
-        sim.run(reference(steps, h), np.zeros((steps, 3)), pb, cb)
+        sim.run(ref, np.zeros((steps, 3)), pb, cb)
         return {"q": pb[:, sim.plant_columns["q"]].copy(), "dq": pb[:, sim.plant_columns["dq"]].copy(),
                 "tau": cb[:, sim.controller_columns["tau"]].copy(), "tau_init": held}
     finally:
@@ -97,8 +98,14 @@ def jacobi_loop(case, law: str, t: np.ndarray, h: np.ndarray, ref: np.ndarray) -
         p.set_parameters(case["pp"])
         c.set_parameters(case["cp"][law])
         p.initialize()
-        c.initialize()
         sp, sc = p.slave, c.slave
+        # as both masters do: the controller's inputs at the start pose before it leaves
+        # initialisation, so its first tau is the one for the start pose
+        sc.setupExperiment(startTime=0.0)
+        sc.enterInitializationMode()
+        c.set_parameters({"q": p.get_real("q"), "dq": p.get_real("dq"), "q_ref": ref[0, :2],
+                          "dq_ref": ref[0, 2:4], "ddq_ref": ref[0, 4:]})
+        sc.exitInitializationMode()
         vr_meas, vr_in = p.vrs("q") + p.vrs("dq"), c.vrs("q") + c.vrs("dq")
         vr_ref = c.vrs("q_ref") + c.vrs("dq_ref") + c.vrs("ddq_ref")
         vr_tau_c, vr_tau_p, vr_q = c.vrs("tau"), p.vrs("tau"), p.vrs("q")
@@ -135,11 +142,15 @@ def test_libcosim_matches_master_jacobi_at_1ms(runs_1ms, law):
     assert np.abs(lc.q[-1] - reference(STEPS + 1, H)[-1, :2]).max() < 3e-5
 
 
-def test_held_tau_at_t0_is_the_controllers_tau_at_its_start_inputs(case, runs_1ms):
+def test_held_tau_at_t0_is_the_controllers_tau_at_the_start_pose(case, runs_1ms):
     lc, ms = runs_1ms["fastsmc"]
-    # both engines: G0(q = 0) of the 2-link arm, (m1 c1 + m2 l1 + m2 c2) g and m2 c2 g
+    # Both engines hand the controller the plant's start outputs and the first reference row
+    # during initialisation: the tau the plant holds over step 1 is the one Gauss-Seidel
+    # computes at t = 0 (measured [44.80, 11.28] N m: the arm starts 0.5 rad off q_d).
     assert np.array_equal(lc.plant_tau[0], ms["tau_init"])
-    assert np.abs(lc.plant_tau[0] - [19.62, 4.905]).max() < 1e-9
+    gs = master(case, "fastsmc", "gauss-seidel", 2, H)
+    assert np.abs(lc.plant_tau[0] - gs["tau"][0]).max() < 1e-12
+    assert 40 < lc.plant_tau[0][0] < 50
     # after that the plant holds the controller's tau of the previous step
     assert np.abs(lc.plant_tau[1:] - lc.tau[:-1]).max() == 0.0
 
@@ -165,8 +176,9 @@ def test_the_nanosecond_time_grid_is_what_makes_them_equal_at_1ms(case, runs_1ms
     on_master_grid = jacobi_loop(case, "smc", np.arange(steps) * H, np.full(steps, H), ref)
     assert np.abs(on_libcosim_grid - lc.q[:steps + 1]).max() == 0.0
     assert np.abs(on_libcosim_grid - ms["q"][:steps + 1]).max() == 0.0
-    # A master on the k h grid would differ by the grid's ulps grown through SMC's loop.
-    assert 1e-10 < np.abs(on_master_grid - ms["q"][:steps + 1]).max() < 1e-8
+    # A master on the k h grid would differ by the grid's ulps grown through SMC's loop
+    # (measured 1.3e-11 rad over 2.5 s).
+    assert 0.0 < np.abs(on_master_grid - ms["q"][:steps + 1]).max() < 1e-9
     # the grids themselves: one-ulp differences
     assert np.abs(t_lc - np.arange(steps) * H).max() <= 2 * np.spacing(steps * H)
     assert np.abs(h_lc - H).max() < 1e-15
@@ -176,8 +188,8 @@ def test_gauss_seidel_and_jacobi_differ_by_a_small_bounded_amount(case, runs_1ms
     _, jac = runs_1ms["fastsmc"]
     gs = master(case, "fastsmc", "gauss-seidel", STEPS, H)
     d = np.abs(gs["q"] - jac["q"]).max(axis=1)
-    # measured: 1.086e-3 rad at t = 0.19 s; 6.07e-5 rad after 2 s
-    assert 5e-4 < d.max() < 2e-3
+    # measured: 3.2e-4 rad during the start transient; smaller after 2 s
+    assert 1e-4 < d.max() < 1e-3
     assert d[2000:].max() < 1e-4
 
 

@@ -76,6 +76,15 @@ static int allowed(Instance *inst, const char *function, int mask)
     return 0;
 }
 
+/* In initialization mode the outputs are whatever the current parameters and
+ * inputs make them (FMI 2.0: the initial unknowns can be read there), so a master
+ * can propagate them before the first step. */
+static fmi2Status update_in_initialization(Instance *inst)
+{
+    if (inst->d.state != STATE_INITIALIZATION) return fmi2OK;
+    return model_initialize(inst);
+}
+
 /* ---------------------------------------------------------------- start values */
 
 static void set_start_values(Instance *inst)
@@ -265,6 +274,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     size_t k;
     if (!allowed(inst, "fmi2GetReal", MASK_Get)) return fmi2Error;
     CHECK_VRS("fmi2GetReal", N_REAL);
+    if (update_in_initialization(inst) > fmi2Warning) return fmi2Error;
     for (k = 0; k < nvr; k++) value[k] = inst->d.r[vr[k]];
     return fmi2OK;
 }
@@ -275,6 +285,7 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     size_t k;
     if (!allowed(inst, "fmi2GetInteger", MASK_Get)) return fmi2Error;
     CHECK_VRS("fmi2GetInteger", N_INTEGER);
+    if (update_in_initialization(inst) > fmi2Warning) return fmi2Error;
     for (k = 0; k < nvr; k++) value[k] = inst->d.i[vr[k]];
     return fmi2OK;
 }
@@ -285,6 +296,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     size_t k;
     if (!allowed(inst, "fmi2GetBoolean", MASK_Get)) return fmi2Error;
     CHECK_VRS("fmi2GetBoolean", N_BOOLEAN);
+    if (update_in_initialization(inst) > fmi2Warning) return fmi2Error;
     for (k = 0; k < nvr; k++) value[k] = inst->d.b[vr[k]] ? fmi2True : fmi2False;
     return fmi2OK;
 }
@@ -295,6 +307,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     size_t k;
     if (!allowed(inst, "fmi2GetString", MASK_Get)) return fmi2Error;
     CHECK_VRS("fmi2GetString", N_STRING);
+    if (update_in_initialization(inst) > fmi2Warning) return fmi2Error;
     for (k = 0; k < nvr; k++) value[k] = inst->string_ptr[vr[k]];
     return fmi2OK;
 }
