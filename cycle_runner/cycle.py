@@ -175,7 +175,9 @@ class AssemblyRun:
         pb, cb = self.plant_block[:rows], self.ctrl_block
         pc, cc = self.sim.plant_columns, self.sim.controller_columns
         idx = np.minimum(np.arange(rows), max(steps_done - 1, 0))  # controller rows, last held
-        ref_idx = np.arange(rows) % self.steps                     # periodic: row N is row 0
+        # A closed cycle is periodic (its row N is row 0); an open reference holds its last row.
+        ref_idx = (np.arange(rows) % self.steps if self.closed
+                   else np.minimum(np.arange(rows), self.steps - 1))
         rec.t[:] = np.arange(rows) * self.step
         for name in ("q", "dq", "q_link", "dq_link", "tau_applied", "tool"):
             getattr(rec, name)[:] = pb[:, pc[name]]
