@@ -143,7 +143,7 @@ def _arm_parameters(n: int) -> list[Variable]:
         Variable("inertia", "Real", "parameter", (n, 6), [[0.01, 0.01, 0.01, 0, 0, 0]] * n, "kg.m2",
                  "inertia about the centre of mass in frame i: Ixx Iyy Izz Ixy Ixz Iyz"),
         Variable("gravity", "Real", "parameter", (3,), [0.0, 0.0, -9.81], "m/s2", "gravity in the base frame"),
-        Variable("motor_inertia", "Real", "parameter", (n,), 0.0, "kg.m2", "motor-side inertia B"),
+        Variable("motor_inertia", "Real", "parameter", (n,), 0.02, "kg.m2", "motor-side inertia B"),
         Variable("motor_viscous", "Real", "parameter", (n,), 0.0, "N.m.s/rad", "motor viscous friction"),
         Variable("motor_coulomb", "Real", "parameter", (n,), 0.0, "N.m", "motor Coulomb friction"),
         Variable("coulomb_velocity", "Real", "parameter", (), 0.01, "rad/s",
