@@ -167,6 +167,37 @@ class FMUInstance:
         shutil.rmtree(self._unzip, ignore_errors=True)
 
 
+def precheck(controller: BuiltFMU, plant: BuiltFMU, controller_parameters: Mapping[str, object],
+             plant_parameters: Mapping[str, object]) -> None:
+    """Initialise both FMUs once in fmpy with the given parameters and free them again.
+
+    A bad parameter becomes a CosimError naming the FMU and its message. Other engines
+    rely on it: libcosim aborts the process on an FMU error during its initialisation,
+    Ecos ignores the FMUs' status codes."""
+    for built, params, name in ((plant, plant_parameters, "plant"),
+                                (controller, controller_parameters, "controller")):
+        inst = FMUInstance(built, name)
+        try:
+            inst.set_parameters(params)
+            inst.initialize(0.0)
+        finally:
+            inst.free()
+
+
+def runner_inputs(reference: np.ndarray, force: np.ndarray | None,
+                  ndof: int) -> tuple[np.ndarray, np.ndarray]:
+    """The runner's inputs of a run, checked: reference (N, 3n) rows [q_ref, dq_ref, ddq_ref]
+    and contact force (N, 3) N (None: zero), both contiguous float arrays."""
+    reference = np.ascontiguousarray(reference, dtype=float)
+    steps = reference.shape[0]
+    force = np.zeros((steps, 3)) if force is None else np.ascontiguousarray(force, dtype=float)
+    if reference.ndim != 2 or reference.shape[1] != 3 * ndof:
+        raise ValueError(f"reference must be (N, {3 * ndof}), got {reference.shape}")
+    if force.shape != (steps, 3):
+        raise ValueError(f"force must be ({steps}, 3), got {force.shape}")
+    return reference, force
+
+
 def _convert(kind: str, v):
     if kind == "Real":
         return float(v)
@@ -266,11 +297,8 @@ class CoSimulation:
         or goes on; the controller goes on from where it stopped, on its own clock.
         Raises CosimError (with steps_done) on a status worse than Warning.
         """
+        reference, force = runner_inputs(reference, force, self.ndof)
         steps = reference.shape[0]
-        reference = np.ascontiguousarray(reference, dtype=float)
-        force = np.ascontiguousarray(force, dtype=float)
-        if reference.shape[1] != 3 * self.ndof or force.shape != (steps, 3):
-            raise ValueError("reference must be (N, 3n) and force (N, 3)")
         if plant_block.shape[0] < steps + 1 or ctrl_block.shape[0] < steps:
             raise ValueError("blocks are too small for the run")
         if restore_plant:

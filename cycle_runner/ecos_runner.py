@@ -55,6 +55,7 @@ from typing import Mapping
 
 import numpy as np
 
+from .cosim import precheck as precheck_fmus, runner_inputs
 from .fmus import BuiltFMU
 
 
@@ -103,24 +104,6 @@ def _last_error() -> str:
         return ""
 
 
-def _precheck(controller: BuiltFMU, plant: BuiltFMU, controller_parameters, plant_parameters) -> None:
-    """Initialise both FMUs once in fmpy with the same parameters.
-
-    Ecos ignores the FMUs' status codes: a plant that fails
-    exitInitializationMode stays in initialisation mode and Ecos steps on
-    (its q reads 0). Here that becomes a CosimError naming the FMU and its message.
-    """
-    from .cosim import FMUInstance
-    for built, params, name in ((plant, plant_parameters, "plant"),
-                                (controller, controller_parameters, "controller")):
-        inst = FMUInstance(built, name)
-        try:
-            inst.set_parameters(params)
-            inst.initialize(0.0)
-        finally:
-            inst.free()
-
-
 def _bind(name: str, restype, *argtypes):
     # Own prototypes on the shared CDLL: ecospy's wrapper sets argtypes on the same
     # function objects, so bind fresh function pointers instead of touching those.
@@ -143,7 +126,7 @@ class EcosSystem:
             raise ValueError(f"step {step} s must be positive")
         EcosLib.set_log_level(log_level)
         if precheck:
-            _precheck(controller, plant, controller_parameters, plant_parameters)
+            precheck_fmus(controller, plant, controller_parameters, plant_parameters)
         self.ndof = n = plant.ndof
         self.step = float(step)
         self.controller, self.plant = controller, plant
@@ -218,13 +201,8 @@ class EcosSystem:
         if self.steps_done:
             raise RuntimeError("an EcosSystem runs once; build a new one for another run")
         n = self.ndof
+        reference, force = runner_inputs(reference, force, n)
         steps = reference.shape[0]
-        reference = np.ascontiguousarray(reference, dtype=float)
-        if reference.shape[1] != 3 * n:
-            raise ValueError("reference must be (N, 3n)")
-        force = np.zeros((steps, 3)) if force is None else np.ascontiguousarray(force, dtype=float)
-        if force.shape != (steps, 3):
-            raise ValueError("force must be (N, 3)")
         # Ecos would drop a value the FMU refuses and keep the old one: refuse it here.
         for name, block in (("reference", reference), ("F_contact", force)):
             bad = np.flatnonzero(~np.all(np.isfinite(block), axis=1))

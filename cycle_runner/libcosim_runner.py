@@ -50,6 +50,7 @@ from typing import Mapping
 
 import numpy as np
 
+from .cosim import precheck as precheck_fmus, runner_inputs
 from .fmus import BuiltFMU
 
 STEP_NS_DEFAULT = 1_000_000
@@ -104,25 +105,6 @@ def _last_error() -> str:
         return ""
 
 
-def _precheck(controller: BuiltFMU, plant: BuiltFMU, controller_parameters, plant_parameters) -> None:
-    """Initialise both FMUs once in fmpy with the same parameters.
-
-    An FMU error during libcosim's initialisation is thrown from its worker
-    thread and aborts the whole process ("terminate called after throwing an
-    instance of 'cosim::error'"); here it becomes a CosimError naming the FMU
-    and the FMU's message.
-    """
-    from .cosim import FMUInstance
-    for built, params, name in ((plant, plant_parameters, "plant"),
-                                (controller, controller_parameters, "controller")):
-        inst = FMUInstance(built, name)
-        try:
-            inst.set_parameters(params)
-            inst.initialize(0.0)
-        finally:
-            inst.free()
-
-
 def _fn(proto, name: str):
     return proto(ctypes.cast(getattr(_lib(), name), ctypes.c_void_p).value)
 
@@ -150,7 +132,7 @@ class LibcosimSystem:
         if plant.ndof != controller.ndof:
             raise ValueError("plant and controller are built for different numbers of joints")
         if precheck:
-            _precheck(controller, plant, controller_parameters, plant_parameters)
+            precheck_fmus(controller, plant, controller_parameters, plant_parameters)
         self.ndof = plant.ndof
         self.step_ns = int(step_ns)
         self.controller, self.plant = controller, plant
@@ -224,13 +206,8 @@ class LibcosimSystem:
         if self.steps_done:
             raise RuntimeError("a LibcosimSystem runs once; build a new one for another run")
         n = self.ndof
+        reference, force = runner_inputs(reference, force, n)
         steps = reference.shape[0]
-        reference = np.ascontiguousarray(reference, dtype=float)
-        if reference.shape[1] != 3 * n:
-            raise ValueError("reference must be (N, 3n)")
-        force = np.zeros((steps, 3)) if force is None else np.ascontiguousarray(force, dtype=float)
-        if force.shape != (steps, 3):
-            raise ValueError("force must be (N, 3)")
         if self.buffer_steps and steps > self.buffer_steps:
             raise ValueError(f"the observer buffers {self.buffer_steps} steps, {steps} asked")
         # The first reference row as the controller's initial inputs, as the fmpy master

@@ -38,91 +38,17 @@ import pytest
 
 pytest.importorskip("libcosimpy")
 
-from cycle_runner.cosim import CoSimulation, FMUInstance  # noqa: E402
-from cycle_runner.fmu_parameters import controller_parameters, plant_parameters  # noqa: E402
-from cycle_runner.fmus import build_fmu  # noqa: E402
+from _engine_case import H, H_DYADIC, STEPS, jacobi_loop, make_case, master, reference  # noqa: E402
 from cycle_runner.libcosim_runner import libcosim_time_grid, run_libcosim  # noqa: E402
-from cycle_runner.robot import two_link_arm  # noqa: E402
-from cycle_runner.variables import LAWS  # noqa: E402
-
-H = 1e-3
-STEPS = 20_000
-H_DYADIC = 1_953_125e-9  # 2^-9 s, a whole number of nanoseconds
-Q0 = [0.5, 0.5]
-
-
-def reference(steps: int, h: float) -> np.ndarray:
-    t = np.arange(steps) * h
-    return np.column_stack([np.cos(0.5 * t), 2 * np.sin(0.5 * t),
-                            -0.5 * np.sin(0.5 * t), np.cos(0.5 * t),
-                            -0.25 * np.cos(0.5 * t), -0.5 * np.sin(0.5 * t)])
-
 
 @pytest.fixture(scope="module")
 def case():
-    arm = two_link_arm()
-    return {
-        "plant": build_fmu("plant", 2), "controller": build_fmu("controller", 2),
-        "pp": plant_parameters(arm, Q0, torque_error_amplitude=0.2, torque_error_shape=2),
-        "cp": {name: controller_parameters(arm, law, {"lambda": 5.0}) for name, law in LAWS.items()},
-    }
-
-
-def master(case, law: str, coupling: str, steps: int, h: float):
-    p, c = FMUInstance(case["plant"], "plant"), FMUInstance(case["controller"], "controller")
-    try:
-        p.set_parameters(case["pp"])
-        c.set_parameters(case["cp"][law])
-        sim = CoSimulation(c, p, h, coupling=coupling)
-        ref = reference(steps, h)
-        sim.initialize(ref[0])
-        held = c.get_real("tau")
-        pb, cb = sim.allocate(steps)
-        sim.run(ref, np.zeros((steps, 3)), pb, cb)
-        return {"q": pb[:, sim.plant_columns["q"]].copy(), "dq": pb[:, sim.plant_columns["dq"]].copy(),
-                "tau": cb[:, sim.controller_columns["tau"]].copy(), "tau_init": held}
-    finally:
-        p.free()
-        c.free()
+    return make_case()
 
 
 def libcosim(case, law: str, steps: int, h: float):
     return run_libcosim(case["controller"], case["plant"], case["cp"][law], case["pp"],
                         reference(steps, h), step=h)
-
-
-def jacobi_loop(case, law: str, t: np.ndarray, h: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """A plain fmpy Jacobi loop on a given time grid (t_k, h_k): the plant's q at t_0..t_N."""
-    p, c = FMUInstance(case["plant"], "plant"), FMUInstance(case["controller"], "controller")
-    try:
-        p.set_parameters(case["pp"])
-        c.set_parameters(case["cp"][law])
-        p.initialize()
-        sp, sc = p.slave, c.slave
-        # as both masters do: the controller's inputs at the start pose before it leaves
-        # initialisation, so its first tau is the one for the start pose
-        sc.setupExperiment(startTime=0.0)
-        sc.enterInitializationMode()
-        c.set_parameters({"q": p.get_real("q"), "dq": p.get_real("dq"), "q_ref": ref[0, :2],
-                          "dq_ref": ref[0, 2:4], "ddq_ref": ref[0, 4:]})
-        sc.exitInitializationMode()
-        vr_meas, vr_in = p.vrs("q") + p.vrs("dq"), c.vrs("q") + c.vrs("dq")
-        vr_ref = c.vrs("q_ref") + c.vrs("dq_ref") + c.vrs("ddq_ref")
-        vr_tau_c, vr_tau_p, vr_q = c.vrs("tau"), p.vrs("tau"), p.vrs("q")
-        held = sc.getReal(vr_tau_c)
-        out = [sp.getReal(vr_q)]
-        for k in range(len(t)):
-            sc.setReal(vr_in, sp.getReal(vr_meas))
-            sc.setReal(vr_ref, list(ref[k]))
-            sp.setReal(vr_tau_p, held)
-            sc.doStep(float(t[k]), float(h[k]))
-            sp.doStep(float(t[k]), float(h[k]))
-            held = sc.getReal(vr_tau_c)
-            out.append(sp.getReal(vr_q))
-        return np.array(out)
-    finally:
-        p.free()
-        c.free()
 
 
 @pytest.fixture(scope="module")
