@@ -167,6 +167,20 @@ class FMUInstance:
         shutil.rmtree(self._unzip, ignore_errors=True)
 
 
+@dataclass
+class EngineResult:
+    """One run of the system in another co-simulation engine (libcosim, Ecos), laid out
+    as the master's blocks: row k is at t_k."""
+
+    time: np.ndarray        # (N + 1,) s, t_k as the engine sees it
+    q: np.ndarray           # (N + 1, n) plant q at t_k
+    dq: np.ndarray          # (N + 1, n) plant dq at t_k
+    tau: np.ndarray         # (N, n) controller tau after its step k (CoSimulation's ctrl_block row k)
+    plant_tau: np.ndarray   # (N, n) the tau the plant held over [t_k, t_k+1]
+    wall_time: float        # s spent in the step loop
+    steps: int
+
+
 def precheck(controller: BuiltFMU, plant: BuiltFMU, controller_parameters: Mapping[str, object],
              plant_parameters: Mapping[str, object]) -> None:
     """Initialise both FMUs once in fmpy with the given parameters and free them again.

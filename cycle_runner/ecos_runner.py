@@ -50,12 +50,11 @@ from __future__ import annotations
 
 import ctypes
 import time
-from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
 
-from .cosim import precheck as precheck_fmus, runner_inputs
+from .cosim import EngineResult, precheck as precheck_fmus, runner_inputs
 from .fmus import BuiltFMU
 
 
@@ -76,19 +75,6 @@ def ecos_time_grid(steps: int, step: float) -> tuple[np.ndarray, np.ndarray]:
         t[k] = acc
         acc = acc + float(step)
     return t[:-1], np.full(steps, float(step))
-
-
-@dataclass
-class EcosResult:
-    """One run. Rows of the plant block as in CoSimulation: row k is at t_k."""
-
-    time: np.ndarray        # (N + 1,) s, t_k as Ecos sees it
-    q: np.ndarray           # (N + 1, n) plant q at t_k
-    dq: np.ndarray          # (N + 1, n) plant dq at t_k
-    tau: np.ndarray         # (N, n) controller tau after its step k (CoSimulation's ctrl_block row k)
-    plant_tau: np.ndarray   # (N, n) the tau the plant held over [t_k, t_k+1]
-    wall_time: float        # s spent in the step loop
-    steps: int
 
 
 def _dll():
@@ -192,7 +178,7 @@ class EcosSystem:
                 raise EcosError(f"reading {ident.decode()} failed: {_last_error()}")
             out[j] = v.value
 
-    def run(self, reference: np.ndarray, force: np.ndarray | None = None) -> EcosResult:
+    def run(self, reference: np.ndarray, force: np.ndarray | None = None) -> EngineResult:
         """Step len(reference) macro-steps from t = 0 (one run per system).
 
         reference: (N, 3n) rows [q_ref, dq_ref, ddq_ref] at t_k, set before
@@ -237,7 +223,7 @@ class EcosSystem:
         self.steps_done = steps
         return self._collect(samples, steps, wall)
 
-    def _collect(self, samples: np.ndarray, steps: int, wall: float) -> EcosResult:
+    def _collect(self, samples: np.ndarray, steps: int, wall: float) -> EngineResult:
         out, j = {}, 0
         for name, ids in self._observed.items():
             out[name] = samples[:, j:j + len(ids)]
@@ -246,12 +232,12 @@ class EcosSystem:
         # Samples are read after init and after every step: plant q, dq at t_k; the
         # controller's tau after its step k - 1; the plant's tau input after the transfer
         # that follows step k - 1, i.e. the tau it holds over step k.
-        result = EcosResult(time=t, q=out["q"].copy(), dq=out["dq"].copy(), tau=out["tau"][1:].copy(),
+        result = EngineResult(time=t, q=out["q"].copy(), dq=out["dq"].copy(), tau=out["tau"][1:].copy(),
                             plant_tau=out["plant_tau"][:-1].copy(), wall_time=wall, steps=steps)
         self._check_plant_moved(result)
         return result
 
-    def _check_plant_moved(self, r: EcosResult) -> None:
+    def _check_plant_moved(self, r: EngineResult) -> None:
         """An FMU whose doStep failed keeps its outputs; Ecos does not say so. Detect the plant's."""
         moved = np.abs(r.dq[:-1]) * self.step > 64 * np.spacing(np.abs(r.q[:-1]) + 1.0)
         frozen = moved & (r.q[1:] == r.q[:-1]) & (r.dq[1:] == r.dq[:-1])
@@ -282,7 +268,7 @@ class EcosSystem:
 
 def run_ecos(controller: BuiltFMU, plant: BuiltFMU, controller_parameters: Mapping[str, object],
              plant_parameters: Mapping[str, object], reference: np.ndarray,
-             force: np.ndarray | None = None, step: float = 1e-3) -> EcosResult:
+             force: np.ndarray | None = None, step: float = 1e-3) -> EngineResult:
     """One run of len(reference) steps of the cycle in Ecos."""
     with EcosSystem(controller, plant, controller_parameters, plant_parameters, step=step) as system:
         return system.run(reference, force)

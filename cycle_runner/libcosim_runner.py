@@ -45,12 +45,11 @@ from __future__ import annotations
 
 import ctypes
 import time
-from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
 
-from .cosim import precheck as precheck_fmus, runner_inputs
+from .cosim import EngineResult, precheck as precheck_fmus, runner_inputs
 from .fmus import BuiltFMU
 
 STEP_NS_DEFAULT = 1_000_000
@@ -77,19 +76,6 @@ def libcosim_time_grid(steps: int, step_ns: int = STEP_NS_DEFAULT) -> tuple[np.n
     ticks = np.arange(steps + 1, dtype=np.int64) * int(step_ns)
     t = ticks.astype(float) / 1e9
     return t[:-1], np.diff(t)
-
-
-@dataclass
-class LibcosimResult:
-    """One run. Rows of the plant block as in CoSimulation: row k is at t_k."""
-
-    time: np.ndarray        # (N + 1,) s, t_k as libcosim sees it
-    q: np.ndarray           # (N + 1, n) plant q at t_k
-    dq: np.ndarray          # (N + 1, n) plant dq at t_k
-    tau: np.ndarray         # (N, n) controller tau after its step k (CoSimulation's ctrl_block row k)
-    plant_tau: np.ndarray   # (N, n) the tau the plant held over [t_k, t_k+1]
-    wall_time: float        # s spent in the step loop
-    steps: int
 
 
 def _lib():
@@ -197,7 +183,7 @@ class LibcosimSystem:
                 if not setter(index, s.vr, convert(v)):
                     raise LibcosimError(f"initial value {s.name} = {v!r} refused: {_last_error()}")
 
-    def run(self, reference: np.ndarray, force: np.ndarray | None = None) -> LibcosimResult:
+    def run(self, reference: np.ndarray, force: np.ndarray | None = None) -> EngineResult:
         """Step len(reference) macro-steps from t = 0 (one run per system).
 
         reference: (N, 3n) rows [q_ref, dq_ref, ddq_ref] at t_k, applied before
@@ -270,7 +256,7 @@ class LibcosimSystem:
             raise LibcosimError(f"reading samples failed: {_last_error()}")
         return values[:got], step_numbers[:got]
 
-    def _collect(self, steps: int, wall: float) -> LibcosimResult:
+    def _collect(self, steps: int, wall: float) -> EngineResult:
         out = {}
         for name, (slave, vrs) in self._observed.items():
             cols = []
@@ -284,13 +270,13 @@ class LibcosimSystem:
         t = np.arange(steps + 1, dtype=np.int64) * self.step_ns / 1e9
         # Sample j >= 1 is read from the FMUs after step j - 1: the controller's tau
         # after its step j - 1, the plant's tau input as it held it over step j - 1.
-        return LibcosimResult(time=t, q=out["q"], dq=out["dq"], tau=out["tau"][1:],
+        return EngineResult(time=t, q=out["q"], dq=out["dq"], tau=out["tau"][1:],
                               plant_tau=out["plant_tau"][1:], wall_time=wall, steps=steps)
 
 
 def run_libcosim(controller: BuiltFMU, plant: BuiltFMU, controller_parameters: Mapping[str, object],
                  plant_parameters: Mapping[str, object], reference: np.ndarray,
-                 force: np.ndarray | None = None, step: float = 1e-3) -> LibcosimResult:
+                 force: np.ndarray | None = None, step: float = 1e-3) -> EngineResult:
     """One run of len(reference) steps of the cycle in libcosim."""
     step_ns = int(round(step * 1e9))
     if abs(step_ns / 1e9 - step) > 1e-15:
