@@ -111,7 +111,6 @@ class FMUInstance:
         self.c_set_real = _GetSetReal(ctypes.cast(dll.fmi2SetReal, ctypes.c_void_p).value)
         self.c_do_step = _DoStep(ctypes.cast(dll.fmi2DoStep, ctypes.c_void_p).value)
         scalars = built.model.scalars()
-        self._by_name = {(s.name): s for s in scalars}
         self._by_base: dict[str, list] = {}
         for s in scalars:
             self._by_base.setdefault(s.base, []).append(s)
@@ -120,20 +119,18 @@ class FMUInstance:
         return [s.vr for s in self._by_base[base]]
 
     def set_parameters(self, values: Mapping[str, object]) -> None:
-        """Set variables by base name (whole arrays, flattened row-major) or scalar name."""
-        for key, value in values.items():
-            scalars = self._by_base.get(key) or ([self._by_name[key]] if key in self._by_name else None)
-            if scalars is None:
-                raise KeyError(f"{self.name} has no variable {key!r}")
-            flat = np.ravel(np.asarray(value, dtype=object)) if not isinstance(value, str) else [value]
-            if len(flat) != len(scalars):
-                raise ValueError(f"{self.name}.{key}: {len(flat)} values given, {len(scalars)} expected")
-            kind = scalars[0].type
-            vrs = [s.vr for s in scalars]
-            self._guard(f"fmi2Set{kind}({key})", 0.0, lambda: {
-                "Real": self.slave.setReal, "Integer": self.slave.setInteger,
-                "Boolean": self.slave.setBoolean, "String": self.slave.setString,
-            }[kind](vrs, [_convert(kind, v) for v in flat]))
+        """Set variables (parameters or inputs) by base name (whole arrays, flattened
+        row-major) or scalar name."""
+        by_type: dict[str, tuple[list[int], list]] = {}
+        for scalar, value in self.built.model.assignments(values):
+            vrs, vals = by_type.setdefault(scalar.type, ([], []))
+            vrs.append(scalar.vr)
+            vals.append(value)
+        setters = {"Real": self.slave.setReal, "Integer": self.slave.setInteger,
+                   "Boolean": self.slave.setBoolean, "String": self.slave.setString}
+        for kind, (vrs, vals) in by_type.items():
+            self._guard(f"fmi2Set{kind}({', '.join(values)})", 0.0,
+                        lambda: setters[kind](vrs, vals))
 
     def get_real(self, base: str) -> np.ndarray:
         return np.array(self.slave.getReal(self.vrs(base)))
@@ -210,16 +207,6 @@ def runner_inputs(reference: np.ndarray, force: np.ndarray | None,
     if force.shape != (steps, 3):
         raise ValueError(f"force must be ({steps}, 3), got {force.shape}")
     return reference, force
-
-
-def _convert(kind: str, v):
-    if kind == "Real":
-        return float(v)
-    if kind == "Integer":
-        return int(v)
-    if kind == "Boolean":
-        return bool(v)
-    return str(v)
 
 
 def _contiguous(vrs: Sequence[int]) -> np.ndarray:

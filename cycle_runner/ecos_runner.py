@@ -149,25 +149,14 @@ class EcosSystem:
         self.steps_done = 0
 
     def _set_values(self, instance: str, built: BuiltFMU, values: Mapping[str, object]) -> None:
-        by_base: dict[str, list] = {}
-        for s in built.model.scalars():
-            by_base.setdefault(s.base, []).append(s)
         sim = self.sim
-        setters = {"Real": (sim.set_real, float), "Integer": (sim.set_integer, int),
-                   "Boolean": (sim.set_bool, bool), "String": (sim.set_string, str)}
-        for key, value in values.items():
-            scalars = by_base.get(key)
-            if scalars is None:
-                raise KeyError(f"{built.model.model_name} has no variable {key!r}")
-            flat = [value] if isinstance(value, str) else list(np.ravel(np.asarray(value, dtype=object)))
-            if len(flat) != len(scalars):
-                raise ValueError(f"{key}: {len(flat)} values given, {len(scalars)} expected")
-            for s, v in zip(scalars, flat):
-                setter, convert = setters[s.type]
-                try:
-                    setter(f"{instance}::{s.name}", convert(v))
-                except Exception as exc:  # ecospy raises a bare Exception with Ecos's message
-                    raise EcosError(f"setting {instance}::{s.name} = {v!r} refused: {exc}") from None
+        setters = {"Real": sim.set_real, "Integer": sim.set_integer, "Boolean": sim.set_bool,
+                   "String": sim.set_string}
+        for s, v in built.model.assignments(values):
+            try:
+                setters[s.type](f"{instance}::{s.name}", v)
+            except Exception as exc:  # ecospy raises a bare Exception with Ecos's message
+                raise EcosError(f"setting {instance}::{s.name} = {v!r} refused: {exc}") from None
 
     def _read(self, out: np.ndarray) -> None:
         v = ctypes.c_double()

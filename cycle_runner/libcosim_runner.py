@@ -166,22 +166,11 @@ class LibcosimSystem:
 
     def _set_initial(self, index: int, built: BuiltFMU, values: Mapping[str, object]) -> None:
         ex = self.execution
-        by_base: dict[str, list] = {}
-        for s in built.model.scalars():
-            by_base.setdefault(s.base, []).append(s)
-        setters = {"Real": (ex.real_initial_value, float), "Integer": (ex.integer_initial_value, int),
-                   "Boolean": (ex.boolean_initial_value, bool), "String": (ex.string_initial_value, str)}
-        for key, value in values.items():
-            scalars = by_base.get(key)
-            if scalars is None:
-                raise KeyError(f"{built.model.model_name} has no variable {key!r}")
-            flat = [value] if isinstance(value, str) else list(np.ravel(np.asarray(value, dtype=object)))
-            if len(flat) != len(scalars):
-                raise ValueError(f"{key}: {len(flat)} values given, {len(scalars)} expected")
-            for s, v in zip(scalars, flat):
-                setter, convert = setters[s.type]
-                if not setter(index, s.vr, convert(v)):
-                    raise LibcosimError(f"initial value {s.name} = {v!r} refused: {_last_error()}")
+        setters = {"Real": ex.real_initial_value, "Integer": ex.integer_initial_value,
+                   "Boolean": ex.boolean_initial_value, "String": ex.string_initial_value}
+        for s, v in built.model.assignments(values):
+            if not setters[s.type](index, s.vr, v):
+                raise LibcosimError(f"initial value {s.name} = {v!r} refused: {_last_error()}")
 
     def run(self, reference: np.ndarray, force: np.ndarray | None = None) -> EngineResult:
         """Step len(reference) macro-steps from t = 0 (one run per system).

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence, Union
+from typing import Mapping, Sequence, Union
+
+import numpy as np
 
 Start = Union[float, int, bool, str, Sequence[float], None]
 
@@ -118,11 +120,35 @@ class ModelVariables:
         """Value references of all scalars of one variable, in order."""
         return [s.vr for s in self.scalars() if s.base == base]
 
+    def assignments(self, values: Mapping[str, object]) -> list[tuple[ScalarVariable, object]]:
+        """{variable: value} -> (scalar, value) pairs, arrays flattened row-major and values
+        converted to the scalar's type. A key may be a base name ('q', whole array) or a
+        scalar name ('q[2]'). KeyError for an unknown variable, ValueError for a wrong count."""
+        scalars = self.scalars()
+        by_base: dict[str, list[ScalarVariable]] = {}
+        by_name = {s.name: s for s in scalars}
+        for s in scalars:
+            by_base.setdefault(s.base, []).append(s)
+        out = []
+        for key, value in values.items():
+            targets = by_base.get(key) or ([by_name[key]] if key in by_name else None)
+            if targets is None:
+                raise KeyError(f"{self.model_name} has no variable {key!r}")
+            flat = [value] if isinstance(value, str) else list(np.ravel(np.asarray(value, dtype=object)))
+            if len(flat) != len(targets):
+                raise ValueError(f"{self.model_name}.{key}: {len(flat)} values given, "
+                                 f"{len(targets)} expected")
+            out += [(t, _CONVERT[t.type](v)) for t, v in zip(targets, flat)]
+        return out
+
     def variable(self, base: str) -> Variable:
         for v in self.variables:
             if v.name == base:
                 return v
         raise KeyError(base)
+
+
+_CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 
 def _flatten(x) -> list:
