@@ -28,7 +28,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 from fmpy import extract
-from fmpy.fmi1 import printLogMessage
+from fmpy.fmi1 import FMICallException, printLogMessage
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.logging import addLoggerProxy
 
@@ -141,7 +141,6 @@ class FMUInstance:
         self._guard("fmi2ExitInitializationMode", start_time, self.slave.exitInitializationMode)
 
     def _guard(self, call: str, time: float, fn):
-        from fmpy.fmi1 import FMICallException
         try:
             return fn()
         except FMICallException as e:
