@@ -31,7 +31,11 @@ EXIT_CODES = ("Exit codes: 0 done; 1 a cycle stopped: an FMU error, or the plant
               "the cycle); 2 bad scenario or arguments; 3 FMU build failed; 4 a cycle lost "
               "control (tool RMS over 25% of the path's size, over 1 s of saturation, or the "
               "error grew under learning); 130 interrupted.")
-COMMANDS = ("run", "build", "validate")
+# Commands that live in their own sub-package: name -> "module:function", the function taking
+# the arguments after the command name and returning the exit code (its own parser, errors as
+# one line, exit 2, like the others). Imported only when used, so `cycle-runner --help` stays fast.
+SUBCOMMANDS: dict[str, str] = {}
+COMMANDS = ("run", "build", "validate", *SUBCOMMANDS)
 
 DESCRIPTION = """\
 Co-simulate a robot-arm trajectory controller FMU against an elastic-joint arm FMU,
@@ -134,6 +138,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return cmd_build(_build_parser().parse_args(argv[1:]))
         if argv and argv[0] == "validate":
             return cmd_validate(_validate_parser().parse_args(argv[1:]))
+        if argv and argv[0] in SUBCOMMANDS:
+            import importlib
+            module, function = SUBCOMMANDS[argv[0]].split(":")
+            return getattr(importlib.import_module(module, __package__), function)(argv[1:])
         if argv and argv[0] == "run":
             argv = argv[1:]
         return cmd_run(_run_parser().parse_args(argv))
