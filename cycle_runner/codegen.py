@@ -96,6 +96,7 @@ def variables_header(model: ModelVariables, guid: str) -> str:
         lines.append(f"extern const unsigned char {t.upper()}_CAUSALITY[N_{t.upper()} + 1];")
         lines.append(f"extern const char *const {t.upper()}_NAME[N_{t.upper()} + 1];")
     lines += bounds_declarations()
+    lines += states_declarations(model)
     if _has_laws(model):
         lines += ["", *laws_declarations()]
     lines += ["", "#endif", ""]
@@ -133,6 +134,7 @@ def variables_source(model: ModelVariables) -> str:
         out += laws_definitions()
     out.append("")
     out.append(bounds_source(model))
+    out.append(states_source(model))
     out.append(relations_source(model))
     return "\n".join(out)
 
@@ -160,14 +162,20 @@ def model_description(model: ModelVariables, guid: str, model_identifier: str,
         f' modelName={quoteattr(model.model_name)} guid={quoteattr(guid)}'
         f' description={quoteattr(model.description)} generationTool="{GENERATOR}"'
         ' variableNamingConvention="structured" numberOfEventIndicators="0">',
+    ]
+    files = ["    <SourceFiles>", *[f"      <File name={quoteattr(f)}/>" for f in source_files],
+             "    </SourceFiles>"]
+    if model.states:  # the same binary offers Model Exchange too (fmi2_layer.c, N_STATES > 0)
+        lines += [f'  <ModelExchange modelIdentifier={quoteattr(model_identifier)}'
+                  ' completedIntegratorStepNotNeeded="true" canGetAndSetFMUstate="true"'
+                  ' canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="false">',
+                  *files, "  </ModelExchange>"]
+    lines += [
         f'  <CoSimulation modelIdentifier={quoteattr(model_identifier)}'
         ' canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true"'
         ' canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="false"'
         ' canInterpolateInputs="false" maxOutputDerivativeOrder="0">',
-        "    <SourceFiles>",
-    ]
-    lines += [f"      <File name={quoteattr(f)}/>" for f in source_files]
-    lines += ["    </SourceFiles>", "  </CoSimulation>"]
+        *files, "  </CoSimulation>"]
     if units:
         lines.append("  <UnitDefinitions>")
         lines += [f"    <Unit name={quoteattr(u)}/>" for u in units]
@@ -181,6 +189,12 @@ def model_description(model: ModelVariables, guid: str, model_identifier: str,
         "  <ModelVariables>",
     ]
     outputs: list[int] = []
+    index_of = {s.name: i for i, s in enumerate(scalars, start=1)}
+    derivative_attr = {}
+    for state in model.states:
+        d = model.derivative(state)
+        for ds, ss in zip(d.scalar_names(), model.variable(state).scalar_names()):
+            derivative_attr[ds] = f' derivative="{index_of[ss]}"'
     for index, s in enumerate(scalars, start=1):
         initial = ""
         if s.causality == "parameter":
@@ -191,16 +205,70 @@ def model_description(model: ModelVariables, guid: str, model_identifier: str,
         unit = f" unit={quoteattr(s.unit)}" if (s.unit and s.type == "Real") else ""
         start = _start_attr(s) if s.causality in ("parameter", "input") else ""
         lines.append(f"    <ScalarVariable {attrs}>")
-        lines.append(f"      <{s.type}{unit}{start}{_bounds_attrs(s)}/>")
+        lines.append(f"      <{s.type}{unit}{start}{_bounds_attrs(s)}{derivative_attr.get(s.name, '')}/>")
         lines.append("    </ScalarVariable>")
         if s.causality == "output":
             outputs.append(index)
+    deps = dependencies(model)
+    initial = sorted(set(outputs) | {index_of[n] for n in _state_and_derivative_names(model)})
     lines += ["  </ModelVariables>", "  <ModelStructure>", "    <Outputs>"]
-    lines += [f'      <Unknown index="{i}"/>' for i in outputs]
-    lines += ["    </Outputs>", "    <InitialUnknowns>"]
-    lines += [f'      <Unknown index="{i}"/>' for i in outputs]
+    lines += [f'      <Unknown index="{index_of[s.name]}"'
+              f' dependencies="{" ".join(str(index_of[d]) for d in deps[s.name])}"/>'
+              for s in scalars if s.causality == "output"]
+    lines.append("    </Outputs>")
+    if model.states:  # each derivative may depend on every state and input: no dependencies
+        lines.append("    <Derivatives>")
+        lines += [f'      <Unknown index="{index_of[n]}"/>' for n in _derivative_names(model)]
+        lines.append("    </Derivatives>")
+    # In initialization mode an output follows every parameter and input (no dependencies)
+    lines.append("    <InitialUnknowns>")
+    lines += [f'      <Unknown index="{i}"/>' for i in initial]
     lines += ["    </InitialUnknowns>", "  </ModelStructure>", "</fmiModelDescription>", ""]
     return "\n".join(lines)
+
+
+def dependencies(model: ModelVariables) -> dict[str, list[str]]:
+    """Scalar name of each output -> the scalar names (inputs, continuous states) its value
+    reads directly, from each output's `depends_on`: 'tau[i]' is element i of tau (the
+    output has as many elements), 'q_link' every element."""
+    out: dict[str, list[str]] = {}
+    for v in model.variables:
+        if v.causality != "output":
+            continue
+        names = v.scalar_names()
+        for k, name in enumerate(names):
+            deps: list[str] = []
+            for d in v.depends_on:
+                if d.endswith("[i]"):
+                    src = model.variable(d[:-3])
+                    if src.size != len(names):
+                        raise ValueError(f"{v.name} depends_on {d}: {src.name} has {src.size} elements, "
+                                         f"{v.name} {len(names)}")
+                    deps.append(src.scalar_names()[k])
+                else:
+                    deps += model.variable(d).scalar_names()
+            for d in deps:
+                src = model.variable(d.split("[")[0])
+                if src.causality != "input" and src.name not in model.states:
+                    raise ValueError(f"{v.name} depends_on {src.name}, neither an input nor a state")
+            out[name] = deps
+    return out
+
+
+def _state_names(model: ModelVariables) -> list[str]:
+    """Scalar names of the continuous states, in state-vector order."""
+    return [n for st in model.states for n in model.variable(st).scalar_names()]
+
+
+def _derivative_names(model: ModelVariables) -> list[str]:
+    """Scalar names of the state derivatives, in state-vector order."""
+    return [n for st in model.states for n in model.derivative(st).scalar_names()]
+
+
+def _state_and_derivative_names(model: ModelVariables) -> set[str]:
+    """States and derivatives that are not outputs (locals): initial unknowns of Model Exchange."""
+    names = set(_state_names(model)) | set(_derivative_names(model))
+    return {n for n in names if model.variable(n.split("[")[0]).causality == "local"}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -333,3 +401,158 @@ def _bounds_attrs(s: ScalarVariable) -> str:
         if b is not None:
             out += f' {attr}="{float(b)!r}"' if s.type == "Real" else f' {attr}="{int(b)}"'
     return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Model Exchange: the continuous states, their derivatives (value references, in state-vector
+# order) and which Reals are derivatives (computed on demand when read in co-simulation).
+
+def states_declarations(model: ModelVariables) -> list[str]:
+    """variables.h: N_STATES (0: co-simulation only) and the state tables."""
+    lines = ["", "/* Model Exchange: N_STATES continuous states (0: co-simulation only); STATE_VR[k] and",
+             " * DERIVATIVE_VR[k] the Reals of state k and its derivative; REAL_IS_DERIVATIVE[vr]. */",
+             f"#define N_STATES {len(_state_names(model))}"]
+    if model.states:
+        lines += ["extern const unsigned int STATE_VR[N_STATES];",
+                  "extern const unsigned int DERIVATIVE_VR[N_STATES];"]
+    lines.append("extern const unsigned char REAL_IS_DERIVATIVE[N_REAL + 1];")
+    return lines
+
+
+def states_source(model: ModelVariables) -> str:
+    """variables.c: STATE_VR, DERIVATIVE_VR and REAL_IS_DERIVATIVE."""
+    by_name = {s.name: s for s in model.scalars()}
+    derivs = {by_name[n].vr for n in _derivative_names(model)}
+    reals = [s for s in model.scalars() if s.type == "Real"]
+    out = []
+    if model.states:
+        out.append("const unsigned int STATE_VR[N_STATES] = {"
+                   + ", ".join(str(by_name[n].vr) for n in _state_names(model)) + "};")
+        out.append("const unsigned int DERIVATIVE_VR[N_STATES] = {"
+                   + ", ".join(str(by_name[n].vr) for n in _derivative_names(model)) + "};")
+    out.append("const unsigned char REAL_IS_DERIVATIVE[N_REAL + 1] = {"
+               + ", ".join([str(int(s.vr in derivs)) for s in reals] + ["0"]) + "};")
+    out.append("")
+    return "\n".join(out)
+
+
+# ---------------------------------------------------------------------------------------------
+# FMI 3.0: the same variables as scalars (structured names q[1], com[2,3] are legal FMI 3.0
+# names, and every importer wires scalars), value references unique across types: 0 is the
+# independent variable `time`, then the Reals, Integers (Int32), Booleans and Strings in turn.
+
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+
+
+def fmi3_type_offsets(model: ModelVariables) -> dict[str, int]:
+    """FMI 3 value reference of the first scalar of each type (FMI 2 type-local vr + offset)."""
+    scalars = model.scalars()
+    offsets, base = {}, 1
+    for t in TYPES:
+        offsets[t] = base
+        base += sum(1 for s in scalars if s.type == t)
+    return offsets
+
+
+def fmi3_value_references(model: ModelVariables) -> dict[str, int]:
+    """Scalar name -> its FMI 3 value reference."""
+    off = fmi3_type_offsets(model)
+    return {s.name: off[s.type] + s.vr for s in model.scalars()}
+
+
+def _fmi3_start(s: ScalarVariable) -> str:
+    if s.start is None:
+        return ""
+    if s.type == "Real":
+        return f' start="{float(s.start)!r}"'
+    if s.type == "Integer":
+        return f' start="{int(s.start)}"'
+    if s.type == "Boolean":
+        return f' start="{"true" if s.start else "false"}"'
+    return ""  # a String's start is a child element
+
+
+def model_description_fmi3(model: ModelVariables, token: str, model_identifier: str) -> str:
+    """modelDescription.xml for FMI 3.0 co-simulation (its sources: buildDescription.xml)."""
+    scalars = model.scalars()
+    vr3 = fmi3_value_references(model)
+    units = sorted({s.unit for s in scalars if s.unit})
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        '<fmiModelDescription fmiVersion="3.0"'
+        f' modelName={quoteattr(model.model_name)} instantiationToken={quoteattr(token)}'
+        f' description={quoteattr(model.description)} generationTool="{GENERATOR}"'
+        ' variableNamingConvention="structured">',
+        f'  <CoSimulation modelIdentifier={quoteattr(model_identifier)}'
+        ' canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true"'
+        ' canSerializeFMUState="true" canReturnEarlyAfterIntermediateUpdate="false"'
+        ' providesIntermediateUpdate="false" hasEventMode="false" maxOutputDerivativeOrder="0"/>',
+    ]
+    if units:
+        lines.append("  <UnitDefinitions>")
+        lines += [f"    <Unit name={quoteattr(u)}/>" for u in units]
+        lines.append("  </UnitDefinitions>")
+    lines += [
+        "  <LogCategories>",
+        '    <Category name="logEvents" description="lifecycle and step events"/>',
+        '    <Category name="logError" description="errors: bad parameters, inputs, call order"/>',
+        "  </LogCategories>",
+        '  <DefaultExperiment startTime="0" stepSize="0.001"/>',
+        "  <ModelVariables>",
+        '    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"'
+        ' description="simulation time" unit="s"/>',
+    ]
+    for s in scalars:
+        tag = FMI3_TYPES[s.type]
+        initial = ' initial="exact"' if s.causality == "parameter" else ""
+        attrs = (f'name={quoteattr(s.name)} valueReference="{vr3[s.name]}"'
+                 f' causality="{s.causality}" variability="{s.variability}"{initial}'
+                 f' description={quoteattr(s.description)}')
+        unit = f" unit={quoteattr(s.unit)}" if (s.unit and s.type == "Real") else ""
+        start = s.causality in ("parameter", "input")
+        if s.type == "String":
+            value = quoteattr(str(s.start or "")) if start else None
+            lines.append(f"    <{tag} {attrs}>" + (f"<Start value={value}/></{tag}>" if value else f"</{tag}>"))
+        else:
+            lines.append(f"    <{tag} {attrs}{unit}{_fmi3_start(s) if start else ''}{_bounds_attrs(s)}/>")
+    lines += ["  </ModelVariables>", "  <ModelStructure>"]
+    # Co-simulation only: every output is computed in doStep (or, in initialization mode,
+    # from every parameter and input), so no output reads an input directly at a step.
+    outputs = [s for s in scalars if s.causality == "output"]
+    lines += [f'    <Output valueReference="{vr3[s.name]}" dependencies=""/>' for s in outputs]
+    lines += [f'    <InitialUnknown valueReference="{vr3[s.name]}"/>' for s in outputs]
+    lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
+    return "\n".join(lines)
+
+
+def build_description(model: ModelVariables, model_identifier: str, source_files: list[str]) -> str:
+    """sources/buildDescription.xml (FMI 3.0): the C files, the language and NDOF."""
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        '<fmiBuildDescription fmiVersion="3.0">',
+        f"  <BuildConfiguration modelIdentifier={quoteattr(model_identifier)}>",
+        '    <SourceFileSet language="C99">',
+        *[f"      <SourceFile name={quoteattr(f)}/>" for f in source_files],
+        f'      <PreprocessorDefinition name="NDOF" value="{model.ndof}"/>',
+        "    </SourceFileSet>",
+        '    <Library name="m"/>',
+        "  </BuildConfiguration>",
+        "</fmiBuildDescription>",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def fmi3_header(model: ModelVariables) -> str:
+    """fmi3_vr.h: the FMI 3 value reference offsets of each type, for fmi3_layer.c."""
+    off = fmi3_type_offsets(model)
+    return "\n".join([
+        "/* Generated by cycle_runner.codegen: FMI 3 value reference = offset of its type + the",
+        " * type's own index (vr 0 is the independent variable time). Do not edit. */",
+        "#ifndef FMI3_VR_H",
+        "#define FMI3_VR_H",
+        *[f"#define VR3_{t.upper()}_OFFSET {off[t]}" for t in TYPES],
+        "",
+        "#endif",
+        "",
+    ])

@@ -1,9 +1,16 @@
-"""Build the controller and plant FMUs from fmu/ and cache them by content hash.
+"""Build the FMUs from fmu/ and cache them by content hash.
 
-An FMU is built per (kind, number of joints): its modelDescription.xml and C
-variable tables are generated from cycle_runner.variables, its C sources are
-copied flat into ``sources/`` (so any importer can rebuild it, e.g. with
-``fmpy compile``), and the system C compiler makes ``binaries/linux64``.
+An FMU is built per (kind, number of joints, FMI version): its modelDescription.xml
+and C variable tables are generated from cycle_runner.variables, its C sources (the
+FMI layer of its version, fmu/arm/, the kind's model and the official FMI headers
+vendored in fmu/include/) are copied flat into ``sources/`` (so any importer can
+rebuild it: ``fmpy compile`` reads the FMI 2.0 SourceFiles and the FMI 3.0
+``sources/buildDescription.xml``), and the system C compiler makes the Linux binary.
+Where Debian's mingw-w64 cross-compiler is installed the FMU also carries the Windows
+binary (``binaries/win64`` in FMI 2.0, ``binaries/x86_64-windows`` in FMI 3.0).
+
+Warnings are errors only where CYCLE_RUNNER_WERROR=1 (the tests and CI set it), so a
+newer compiler's new warning never stops an end user's build.
 """
 from __future__ import annotations
 
@@ -41,9 +48,26 @@ def _default_build_dir() -> Path:
 
 DEFAULT_BUILD_DIR = _default_build_dir()
 KINDS = ("plant", "controller")
-CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
-          "-Wall", "-Wextra", "-Werror"]
-FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+FMI_VERSIONS = ("2.0", "3.0")
+CFLAGS = ["-std=c99", "-O2", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra"]
+# Per platform: the flags it adds, the library suffix, its binaries/ folder by FMI version.
+PLATFORM_CFLAGS = {"linux64": ["-fPIC"], "win64": ["-static-libgcc"]}
+LIBRARY_SUFFIX = {"linux64": ".so", "win64": ".dll"}
+PLATFORM_DIR = {("2.0", "linux64"): "linux64", ("2.0", "win64"): "win64",
+                ("3.0", "linux64"): "x86_64-linux", ("3.0", "win64"): "x86_64-windows"}
+MINGW_CC = "x86_64-w64-mingw32-gcc"
+# The FMI layer's folder and the official headers (fmu/include/<folder>/) of each version.
+FMI_LAYER = {"2.0": "fmi2", "3.0": "fmi3"}
+
+
+def werror() -> bool:
+    """Warnings are errors (CYCLE_RUNNER_WERROR=1: the tests and CI), not in a user's build."""
+    return os.environ.get("CYCLE_RUNNER_WERROR", "") not in ("", "0")
+
+
+def compile_flags(platform_name: str) -> list[str]:
+    """The compiler flags of one platform's binary."""
+    return [*CFLAGS, *PLATFORM_CFLAGS[platform_name], *(["-Werror"] if werror() else [])]
 
 
 class BuildError(RuntimeError):
@@ -57,6 +81,8 @@ class BuiltFMU:
     path: Path
     guid: str
     model: ModelVariables
+    fmi_version: str = "2.0"
+    platforms: tuple[str, ...] = ("linux64",)
 
 
 def model_variables(kind: str, ndof: int) -> ModelVariables:
@@ -67,21 +93,32 @@ def model_variables(kind: str, ndof: int) -> ModelVariables:
     raise ValueError(f"unknown FMU kind {kind!r}; allowed: {', '.join(KINDS)}")
 
 
-def _fmi2_header_dir() -> Path:
-    import fmpy
-    return Path(fmpy.__file__).resolve().parent / "c-code"
-
-
-def _source_files(kind: str) -> list[Path]:
+def _source_files(kind: str, fmi_version: str = "2.0") -> list[Path]:
     if not FMU_ROOT.is_dir():
         raise BuildError(f"FMU sources not found at {FMU_ROOT}; reinstall cycle-runner "
                          "('pip install .' or 'pip install -e .' from its checkout)")
+    layer = FMI_LAYER[fmi_version]
     files: list[Path] = []
-    for folder in ("fmi2", "arm", kind):  # with subfolders (controller/laws/), copied flat
+    for folder in (layer, "arm", kind):  # with subfolders (controller/laws/), copied flat
         files += sorted(p for p in (FMU_ROOT / folder).rglob("*") if p.suffix in (".c", ".h"))
-    headers = _fmi2_header_dir()
-    files += [headers / name for name in FMI2_HEADERS]
+    files += sorted((FMU_ROOT / "include" / layer).glob("*.h"))
     return files
+
+
+def find_cross_compiler() -> str | None:
+    """The mingw-w64 compiler of the Windows binaries ($CYCLE_RUNNER_MINGW_CC, else
+    x86_64-w64-mingw32-gcc on PATH), or None: the FMUs then carry the Linux binary only."""
+    name = os.environ.get("CYCLE_RUNNER_MINGW_CC") or MINGW_CC
+    return shutil.which(name)
+
+
+def _platforms() -> dict[str, str]:
+    """Platform -> the compiler that builds it, for the platforms this machine can build."""
+    found = {"linux64": find_compiler()}
+    cross = find_cross_compiler()
+    if cross:
+        found["win64"] = cross
+    return found
 
 
 def find_compiler() -> str:
@@ -94,51 +131,60 @@ def find_compiler() -> str:
                      "e.g. 'apt-get install gcc', or set CC")
 
 
-def _content_hash(kind: str, ndof: int, files: list[Path], model: ModelVariables) -> str:
+def _content_hash(kind: str, ndof: int, files: list[Path], model: ModelVariables,
+                  fmi_version: str = "2.0", platforms: tuple[str, ...] = ("linux64",)) -> str:
     h = hashlib.sha256()
-    h.update(f"{kind}:{ndof}:fmi2:{platform.machine()}:".encode())
+    h.update(f"{kind}:{ndof}:fmi{fmi_version}:{platform.machine()}:".encode())
     h.update(repr(model.variables).encode())
     h.update(repr(model.relations).encode())
+    h.update(repr(model.states).encode())
     h.update(Path(codegen.__file__).read_bytes())
-    h.update(" ".join(CFLAGS).encode())
+    for p in platforms:
+        h.update(f"{p}:{' '.join(compile_flags(p))}:".encode())
     for f in files:
         h.update(f.name.encode())
         h.update(f.read_bytes())
     return h.hexdigest()
 
 
-def build_fmu(kind: str, ndof: int, build_dir: Path | None = None) -> BuiltFMU:
-    """Build (or take from the cache) the `kind` FMU for `ndof` joints."""
+def build_fmu(kind: str, ndof: int, build_dir: Path | None = None,
+              fmi_version: str = "2.0") -> BuiltFMU:
+    """Build (or take from the cache) the `kind` FMU for `ndof` joints, FMI 2.0 or 3.0."""
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"unknown FMI version {fmi_version!r}; allowed: {', '.join(FMI_VERSIONS)}")
     model = model_variables(kind, ndof)
-    files = _source_files(kind)
-    digest = _content_hash(kind, ndof, files, model)
+    files = _source_files(kind, fmi_version)
+    compilers = _platforms()
+    platforms = tuple(compilers)
+    digest = _content_hash(kind, ndof, files, model, fmi_version, platforms)
     guid = codegen.model_guid(model, digest)
     build_dir = Path(build_dir or os.environ.get("CYCLE_RUNNER_BUILD_DIR") or DEFAULT_BUILD_DIR)
-    target = build_dir / f"{kind}-n{ndof}-{digest[:16]}" / f"{model.model_name}.fmu"
+    tag = "" if fmi_version == "2.0" else "-fmi3"
+    target = build_dir / f"{kind}-n{ndof}{tag}-{digest[:16]}" / f"{model.model_name}.fmu"
+    built = BuiltFMU(kind, ndof, target, guid, model, fmi_version, platforms)
     if target.is_file():
-        return BuiltFMU(kind, ndof, target, guid, model)
+        return built
 
-    compiler = find_compiler()
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
         root = Path(tmp) / "fmu"
         sources = root / "sources"
-        binaries = root / "binaries" / "linux64"
         sources.mkdir(parents=True)
-        binaries.mkdir(parents=True)
         for f in files:
             shutil.copyfile(f, sources / f.name)
         (sources / "variables.h").write_text(codegen.variables_header(model, guid))
         (sources / "variables.c").write_text(codegen.variables_source(model))
+        if fmi_version == "3.0":
+            (sources / "fmi3_vr.h").write_text(codegen.fmi3_header(model))
         c_files = sorted(p.name for p in sources.glob("*.c"))
-        (root / "modelDescription.xml").write_text(
-            codegen.model_description(model, guid, model.model_name, c_files))
-        library = binaries / f"{model.model_name}.so"
-        cmd = [compiler, *CFLAGS, f"-DNDOF={ndof}", "-I", str(sources),
-               *[str(sources / c) for c in c_files], "-o", str(library), "-lm"]
-        result = subprocess.run(cmd, capture_output=True, text=True)
-        if result.returncode != 0:
-            raise BuildError(f"compiling the {kind} FMU failed:\n{result.stderr.strip()}")
+        if fmi_version == "2.0":
+            description = codegen.model_description(model, guid, model.model_name, c_files)
+        else:
+            description = codegen.model_description_fmi3(model, guid, model.model_name)
+            (sources / "buildDescription.xml").write_text(
+                codegen.build_description(model, model.model_name, c_files))
+        (root / "modelDescription.xml").write_text(description)
+        _compile(kind, model.model_name, ndof, fmi_version, sources, c_files, root, compilers)
         # Written under a name of this process's own (inside its temporary folder), then
         # renamed over the target in one step: processes building the same FMU at once
         # each write their own archive, and a reader only ever sees a whole one.
@@ -148,15 +194,37 @@ def build_fmu(kind: str, ndof: int, build_dir: Path | None = None) -> BuiltFMU:
                 if p.is_file():
                     z.write(p, p.relative_to(root).as_posix())
         os.replace(part, target)
-    return BuiltFMU(kind, ndof, target, guid, model)
+    return built
 
 
-def export_fmus(ndof: int, out_dir: Path) -> list[Path]:
-    """Build both FMUs for `ndof` joints and copy them into `out_dir`."""
+def _compile(kind: str, name: str, ndof: int, fmi_version: str, sources: Path, c_files: list[str],
+             root: Path, compilers: dict[str, str]) -> None:
+    """Compile every platform's binary, the compilers running at once (a cross build costs
+    no extra wall time on a machine with a core to spare)."""
+    running = []
+    for plat, compiler in compilers.items():
+        out_dir = root / "binaries" / PLATFORM_DIR[(fmi_version, plat)]
+        out_dir.mkdir(parents=True)
+        library = out_dir / f"{name}{LIBRARY_SUFFIX[plat]}"
+        cmd = [compiler, *compile_flags(plat), f"-DNDOF={ndof}", "-I", str(sources),
+               *[str(sources / c) for c in c_files], "-o", str(library), "-lm"]
+        running.append((plat, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                               text=True)))
+    failed = []
+    for plat, proc in running:
+        _, err = proc.communicate()
+        if proc.returncode != 0:
+            failed.append(f"[{plat}] {err.strip()}")
+    if failed:
+        raise BuildError(f"compiling the {kind} FMU (FMI {fmi_version}) failed:\n" + "\n".join(failed))
+
+
+def export_fmus(ndof: int, out_dir: Path, fmi_version: str = "2.0") -> list[Path]:
+    """Build every kind's FMU for `ndof` joints and copy them into `out_dir`."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for kind in KINDS:
-        built = build_fmu(kind, ndof)
+        built = build_fmu(kind, ndof, fmi_version=fmi_version)
         dest = out_dir / built.path.name
         shutil.copyfile(built.path, dest)
         paths.append(dest)

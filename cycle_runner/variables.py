@@ -46,6 +46,10 @@ class Variable:
     min: float | None = None      # inclusive lower bound, written to modelDescription.xml
     max: float | None = None      # inclusive upper bound, written to modelDescription.xml
     min_exclusive: bool = False   # the value must be > min (not >=); the XML still carries min
+    # An output's direct dependencies (ModelStructure): base names of the inputs and
+    # continuous states whose present value it reads; "tau[i]" reads element i only.
+    depends_on: tuple[str, ...] = ()
+    derivative_of: str = ""       # Model Exchange: this variable is the derivative of that state
 
     @property
     def size(self) -> int:
@@ -161,6 +165,16 @@ class ModelVariables:
     ndof: int
     variables: tuple[Variable, ...]
     relations: tuple[Relation, ...] = ()
+    # Model Exchange: the continuous states' base names, in the order of the state vector
+    # (each has a variable declaring derivative_of it); empty: co-simulation only.
+    states: tuple[str, ...] = ()
+
+    def derivative(self, state: str) -> Variable:
+        """The variable that is the time derivative of `state`."""
+        for v in self.variables:
+            if v.derivative_of == state:
+                return v
+        raise KeyError(f"{self.model_name}: no variable is the derivative of {state!r}")
 
     def scalars(self) -> list[ScalarVariable]:
         counters = {t: 0 for t in TYPES}
@@ -435,17 +449,32 @@ def plant_variables(n: int) -> ModelVariables:
         Variable("tau", "Real", "input", (n,), 0.0, "N.m", "commanded motor torque", min=-1e6, max=1e6),
         Variable("F_contact", "Real", "input", (3,), 0.0, "N", "contact force in the base frame",
                  min=-1e5, max=1e5),
-        Variable("q", "Real", "output", (n,), None, "rad", "motor-side angle (encoder)"),
-        Variable("dq", "Real", "output", (n,), None, "rad/s", "motor-side velocity"),
-        Variable("q_link", "Real", "output", (n,), None, "rad", "link angle"),
-        Variable("dq_link", "Real", "output", (n,), None, "rad/s", "link velocity"),
-        Variable("tool", "Real", "output", (3,), None, "m", "true tool position in the base frame"),
-        Variable("tau_applied", "Real", "output", (n,), None, "N.m", "saturated torque sat(tau)"),
-        Variable("tau_error", "Real", "output", (n,), None, "N.m", "torque disturbance tau_d"),
-        Variable("saturated", "Real", "output", (n,), None, "1", "1 where the command exceeded tau_max"),
-        Variable("energy", "Real", "output", (), None, "J", "kinetic + gravitational + spring energy"),
+        Variable("q", "Real", "output", (n,), None, "rad", "motor-side angle (encoder)",
+                 depends_on=("q_motor[i]",)),
+        Variable("dq", "Real", "output", (n,), None, "rad/s", "motor-side velocity",
+                 depends_on=("dq[i]",), derivative_of="q_motor"),
+        Variable("q_link", "Real", "output", (n,), None, "rad", "link angle", depends_on=("q_link[i]",)),
+        Variable("dq_link", "Real", "output", (n,), None, "rad/s", "link velocity",
+                 depends_on=("dq_link[i]",), derivative_of="q_link"),
+        Variable("tool", "Real", "output", (3,), None, "m", "true tool position in the base frame",
+                 depends_on=("q_link",)),
+        # co-simulation: of the input held over the last step; Model Exchange: of the present one
+        Variable("tau_applied", "Real", "output", (n,), None, "N.m", "saturated torque sat(tau)",
+                 depends_on=("tau[i]",)),
+        Variable("tau_error", "Real", "output", (n,), None, "N.m", "torque disturbance tau_d",
+                 depends_on=("tau[i]",)),
+        Variable("saturated", "Real", "output", (n,), None, "1", "1 where the command exceeded tau_max",
+                 depends_on=("tau[i]",)),
+        Variable("energy", "Real", "output", (), None, "J", "kinetic + gravitational + spring energy",
+                 depends_on=("q_link", "dq_link", "q_motor", "dq")),
+        # Model Exchange: the continuous states x = [q_link, dq_link, q_motor, dq] and their
+        # derivatives (in co-simulation computed when read, at the present state and inputs)
+        Variable("q_motor", "Real", "local", (n,), None, "rad", "motor-side angle (exact; q is its encoder reading)"),
+        Variable("ddq_link", "Real", "local", (n,), None, "rad/s2", "link acceleration", derivative_of="dq_link"),
+        Variable("ddq", "Real", "local", (n,), None, "rad/s2", "motor-side acceleration", derivative_of="dq"),
     ]
-    return ModelVariables("CycleRunnerPlant", f"{n}-DOF elastic-joint arm", n, tuple(v), PLANT_RELATIONS)
+    return ModelVariables("CycleRunnerPlant", f"{n}-DOF elastic-joint arm", n, tuple(v), PLANT_RELATIONS,
+                          states=("q_link", "dq_link", "q_motor", "dq"))
 
 
 # Bounds of the controller's inputs: far beyond any motion, so that only a broken master

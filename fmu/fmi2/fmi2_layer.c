@@ -16,17 +16,27 @@
 #include "instance.h"
 
 #define ANY_STATE (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | \
-                   STATE_TERMINATED | STATE_ERROR | STATE_FATAL)
+                   STATE_TERMINATED | STATE_ERROR | STATE_FATAL | STATE_EVENT_MODE | \
+                   STATE_CONTINUOUS_TIME)
+#define ME_RUNNING (STATE_EVENT_MODE | STATE_CONTINUOUS_TIME)
 
 /* Per-function masks of allowed states (FMI 2.0 standard, section 4.2.4). */
 #define MASK_SetDebugLogging (ANY_STATE & ~STATE_FATAL)
 #define MASK_SetupExperiment STATE_INSTANTIATED
 #define MASK_EnterInitializationMode STATE_INSTANTIATED
 #define MASK_ExitInitializationMode STATE_INITIALIZATION
-#define MASK_Terminate (STATE_STEP_COMPLETE | STATE_ERROR)
+#define MASK_Terminate (STATE_STEP_COMPLETE | STATE_ERROR | ME_RUNNING)
 #define MASK_Reset (ANY_STATE & ~STATE_FATAL)
-#define MASK_Get (STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR)
-#define MASK_Set (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE)
+#define MASK_Get (STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR | ME_RUNNING)
+#define MASK_Set (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | ME_RUNNING)
+/* Model Exchange (FMI 2.0 standard, section 3.2.3) */
+#define MASK_EnterEventMode ME_RUNNING
+#define MASK_NewDiscreteStates STATE_EVENT_MODE
+#define MASK_EnterContinuousTimeMode STATE_EVENT_MODE
+#define MASK_CompletedIntegratorStep STATE_CONTINUOUS_TIME
+#define MASK_SetTime ME_RUNNING
+#define MASK_SetContinuousStates STATE_CONTINUOUS_TIME
+#define MASK_GetStates (STATE_INITIALIZATION | ME_RUNNING | STATE_TERMINATED | STATE_ERROR)
 #define MASK_FMUstate (ANY_STATE & ~STATE_FATAL)
 #define MASK_DoStep STATE_STEP_COMPLETE
 #define MASK_GetStatus (STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR)
@@ -144,7 +154,28 @@ static fmi2Status initialize_model(Instance *inst)
 {
     if (parameter_violations(inst, "") != 0)
         return fmi2Error;
+    inst->stale = 1;
     return model_initialize(inst);
+}
+
+/* Before values are read: Model Exchange evaluates derivatives and outputs at the present
+ * time, states and inputs once they changed; co-simulation computes the outputs in doStep
+ * and the derivatives (locals there) only when one of them is read. */
+static fmi2Status evaluate_if_stale(Instance *inst, const fmi2ValueReference vr[], size_t nvr)
+{
+#if N_STATES > 0
+    size_t k;
+    int needed = inst->model_exchange && (inst->d.state & (ME_RUNNING | STATE_INITIALIZATION));
+    if (!inst->stale) return fmi2OK;
+    for (k = 0; k < nvr && !needed && vr; k++)
+        needed = REAL_IS_DERIVATIVE[vr[k]];
+    if (!needed) return fmi2OK;
+    if (model_evaluate(inst, inst->model_exchange) > fmi2Warning) return fmi2Error;
+    inst->stale = 0;
+#else
+    (void)inst; (void)vr; (void)nvr;
+#endif
+    return fmi2OK;
 }
 
 /* In initialization mode the outputs are whatever the current parameters and
@@ -231,7 +262,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         functions->freeMemory(inst);
         return NULL;
     }
-    if (fmuType != fmi2CoSimulation) {
+    if (fmuType != fmi2CoSimulation && !(N_STATES > 0 && fmuType == fmi2ModelExchange)) {
         log_error(inst, "fmi2Instantiate: this FMU supports co-simulation only");
         functions->freeMemory(inst);
         return NULL;
@@ -243,6 +274,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     set_start_values(inst);
+    inst->model_exchange = fmuType == fmi2ModelExchange;
+    inst->stale = 1;
     for (k = 0; k < N_STRING; k++) inst->string_ptr[k] = inst->d.s[k];
     inst->d.state = STATE_INSTANTIATED;
     log_event(inst, "fmi2Instantiate: %s instantiated", MODEL_NAME);
@@ -295,7 +328,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
          * parameter and try again. */
         return status;
     }
-    inst->d.state = STATE_STEP_COMPLETE;
+    inst->d.state = inst->model_exchange ? STATE_EVENT_MODE : STATE_STEP_COMPLETE;
     return status;
 }
 
@@ -312,6 +345,7 @@ fmi2Status fmi2Reset(fmi2Component c)
     Instance *inst = (Instance *)c;
     if (!allowed(inst, "fmi2Reset", MASK_Reset)) return fmi2Error;
     set_start_values(inst);
+    inst->stale = 1;
     inst->d.state = STATE_INSTANTIATED;
     return fmi2OK;
 }
@@ -346,6 +380,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     if (!allowed(inst, "fmi2GetReal", MASK_Get)) return fmi2Error;
     CHECK_VRS("fmi2GetReal", N_REAL);
     if (update_in_initialization(inst) > fmi2Warning) return fmi2Error;
+    if (evaluate_if_stale(inst, vr, nvr) > fmi2Warning) return fmi2Error;
     for (k = 0; k < nvr; k++) value[k] = inst->d.r[vr[k]];
     return fmi2OK;
 }
@@ -414,9 +449,11 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             memcpy(inst->d.r, previous, sizeof previous);
             return fmi2Error;
         }
+        inst->stale = 1;
         return fmi2OK;
     }
     for (k = 0; k < nvr; k++) inst->d.r[vr[k]] = value[k];
+    inst->stale = 1;
     return fmi2OK;
 }
 
@@ -507,11 +544,12 @@ static int state_is_valid(Instance *inst, const char *function)
     int bad = 0, k, live;
     snprintf(prefix, sizeof prefix, "%s: ", function);
     if (d->state != STATE_INSTANTIATED && d->state != STATE_INITIALIZATION && d->state != STATE_STEP_COMPLETE
-        && d->state != STATE_TERMINATED && d->state != STATE_ERROR) {
+        && d->state != STATE_TERMINATED && d->state != STATE_ERROR
+        && !(N_STATES > 0 && inst->model_exchange && (d->state & ME_RUNNING))) {
         log_error(inst, "%smodel state %d is not one an FMU state can hold", prefix, d->state);
         return 0;
     }
-    live = d->state & (STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR);
+    live = d->state & (STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR | ME_RUNNING);
     if (!isfinite(d->time)) {
         log_error(inst, "%stime = %g is not finite", prefix, d->time);
         bad++;
@@ -582,6 +620,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
         log_error(inst, "fmi2SetFMUstate: the state is refused; the instance keeps its previous state");
         return fmi2Error;
     }
+    inst->stale = 1;
     return fmi2OK;
 }
 
@@ -720,6 +759,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         return status;
     }
     inst->d.time = currentCommunicationPoint + communicationStepSize;
+    inst->stale = 1;
     return status;
 }
 
@@ -773,3 +813,144 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     if (!allowed(inst, "fmi2GetStringStatus", MASK_GetStatus)) return fmi2Error;
     return fmi2Discard;
 }
+
+/* ---------------------------------------------------------------- model exchange */
+
+#if N_STATES > 0
+/* Continuous states and their derivatives only: no event indicators, no time events. The
+ * plant's torque noise is drawn per co-simulation step and is not part of Model Exchange. */
+
+fmi2Status fmi2EnterEventMode(fmi2Component c)
+{
+    Instance *inst = (Instance *)c;
+    if (!allowed(inst, "fmi2EnterEventMode", MASK_EnterEventMode)) return fmi2Error;
+    inst->d.state = STATE_EVENT_MODE;
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo)
+{
+    Instance *inst = (Instance *)c;
+    if (!allowed(inst, "fmi2NewDiscreteStates", MASK_NewDiscreteStates)) return fmi2Error;
+    if (!eventInfo) {
+        log_error(inst, "fmi2NewDiscreteStates: null event info");
+        return fmi2Error;
+    }
+    eventInfo->newDiscreteStatesNeeded = fmi2False;
+    eventInfo->terminateSimulation = fmi2False;
+    eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
+    eventInfo->valuesOfContinuousStatesChanged = fmi2False;
+    eventInfo->nextEventTimeDefined = fmi2False;
+    eventInfo->nextEventTime = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
+{
+    Instance *inst = (Instance *)c;
+    if (!allowed(inst, "fmi2EnterContinuousTimeMode", MASK_EnterContinuousTimeMode)) return fmi2Error;
+    inst->d.state = STATE_CONTINUOUS_TIME;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
+{
+    Instance *inst = (Instance *)c;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!allowed(inst, "fmi2CompletedIntegratorStep", MASK_CompletedIntegratorStep)) return fmi2Error;
+    if (!enterEventMode || !terminateSimulation) {
+        log_error(inst, "fmi2CompletedIntegratorStep: null result pointer");
+        return fmi2Error;
+    }
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
+{
+    Instance *inst = (Instance *)c;
+    if (!allowed(inst, "fmi2SetTime", MASK_SetTime)) return fmi2Error;
+    if (!isfinite(time)) {
+        log_error(inst, "fmi2SetTime: time %g is not finite", time);
+        return fmi2Error;
+    }
+    inst->d.time = time;
+    inst->stale = 1;
+    return fmi2OK;
+}
+
+static int state_count_ok(Instance *inst, const char *function, const void *array, size_t n)
+{
+    if (n != N_STATES || !array) {
+        log_error(inst, "%s: %lu states given, the FMU has %d", function, (unsigned long)n, N_STATES);
+        return 0;
+    }
+    return 1;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
+{
+    Instance *inst = (Instance *)c;
+    size_t k;
+    if (!allowed(inst, "fmi2SetContinuousStates", MASK_SetContinuousStates)) return fmi2Error;
+    if (!state_count_ok(inst, "fmi2SetContinuousStates", x, nx)) return fmi2Error;
+    for (k = 0; k < nx; k++)
+        if (!isfinite(x[k])) {
+            log_error(inst, "fmi2SetContinuousStates: %s = %g is not finite", REAL_NAME[STATE_VR[k]], x[k]);
+            return fmi2Error;
+        }
+    model_set_states(inst, x);
+    inst->stale = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx)
+{
+    Instance *inst = (Instance *)c;
+    size_t k;
+    if (!allowed(inst, "fmi2GetDerivatives", MASK_GetStates)) return fmi2Error;
+    if (!state_count_ok(inst, "fmi2GetDerivatives", derivatives, nx)) return fmi2Error;
+    if (update_in_initialization(inst) > fmi2Warning) return fmi2Error;
+    if (inst->stale) {
+        if (model_evaluate(inst, inst->model_exchange) > fmi2Warning) return fmi2Error;
+        inst->stale = 0;
+    }
+    for (k = 0; k < nx; k++) derivatives[k] = inst->d.r[DERIVATIVE_VR[k]];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
+{
+    Instance *inst = (Instance *)c;
+    (void)eventIndicators;
+    if (!allowed(inst, "fmi2GetEventIndicators", MASK_GetStates)) return fmi2Error;
+    if (ni != 0) {
+        log_error(inst, "fmi2GetEventIndicators: %lu asked for, the FMU has none", (unsigned long)ni);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
+{
+    Instance *inst = (Instance *)c;
+    if (!allowed(inst, "fmi2GetContinuousStates", MASK_GetStates)) return fmi2Error;
+    if (!state_count_ok(inst, "fmi2GetContinuousStates", x, nx)) return fmi2Error;
+    if (update_in_initialization(inst) > fmi2Warning) return fmi2Error;
+    model_get_states(inst, x);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
+{
+    Instance *inst = (Instance *)c;
+    size_t k;
+    if (!allowed(inst, "fmi2GetNominalsOfContinuousStates", MASK_GetStates | STATE_INSTANTIATED))
+        return fmi2Error;
+    if (!state_count_ok(inst, "fmi2GetNominalsOfContinuousStates", x_nominal, nx)) return fmi2Error;
+    for (k = 0; k < nx; k++) x_nominal[k] = 1.0;
+    return fmi2OK;
+}
+#endif

@@ -40,6 +40,9 @@ typedef struct {
     fmi2CallbackFunctions cb;
     int logging_on;
     const char *string_ptr[N_STRING + 1];   /* returned by fmi2GetString */
+    int model_exchange;                     /* instantiated as fmi2ModelExchange */
+    int stale;                              /* derivatives (and, in ME, outputs) not yet
+                                               evaluated at the present time, states, inputs */
 } Instance;
 
 /* Model states, as bits, for the per-function masks. */
@@ -49,7 +52,9 @@ enum {
     STATE_STEP_COMPLETE = 1 << 2,
     STATE_TERMINATED = 1 << 3,
     STATE_ERROR = 1 << 4,
-    STATE_FATAL = 1 << 5
+    STATE_FATAL = 1 << 5,
+    STATE_EVENT_MODE = 1 << 6,              /* Model Exchange */
+    STATE_CONTINUOUS_TIME = 1 << 7          /* Model Exchange */
 };
 
 /* Access to variables by value reference, for model code: R(VR_q + k). */
@@ -79,5 +84,18 @@ fmi2Status model_do_step(Instance *inst, double t, double h);
  * logs why with log_error and returns 0, and the layer keeps the previous
  * state and returns fmi2Error. */
 int model_check_state(Instance *inst);
+
+#if N_STATES > 0
+/* ---- Model Exchange hooks (a model with continuous states: N_STATES > 0) ---- */
+
+/* The continuous states x, in the order of STATE_VR (generated from the variable list). */
+void model_get_states(const Instance *inst, double x[N_STATES]);
+void model_set_states(Instance *inst, const double x[N_STATES]);
+
+/* Evaluate at time inst->d.time, the present states and inputs: the derivatives into the
+ * Reals DERIVATIVE_VR and, when `outputs` (Model Exchange), every output. Returns fmi2Error
+ * (after logging why) if they cannot be evaluated there. */
+fmi2Status model_evaluate(Instance *inst, int outputs);
+#endif
 
 #endif

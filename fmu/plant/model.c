@@ -17,6 +17,10 @@
  * inside RK4's stability region (2.8 / rate) for the springs and dampers of any arm
  * the bounds allow. A step whose energy rises beyond the work its inputs did, or whose
  * state is not finite, is refused with fmi2Error: the integration diverged.
+ *
+ * Model Exchange (the same binary): the states are x, the derivatives dx = f(x, u, F_e)
+ * with the present inputs and tau_d(t) (no torque noise, which is drawn per step), for
+ * the importer's own solver.
  */
 #include <math.h>
 #include <stddef.h>
@@ -243,6 +247,7 @@ static void write_outputs(Instance *inst)
         R(VR_dq + i) = x[3 * NDOF + i];
         R(VR_q_link + i) = x[i];
         R(VR_dq_link + i) = x[NDOF + i];
+        R(VR_q_motor + i) = x[2 * NDOF + i];
     }
     arm_point_position(&m->arm, x, NDOF, m->tool_point, tool);
     for (i = 0; i < 3; i++)
@@ -578,4 +583,53 @@ int model_check_state(Instance *inst)
         return 0;
     }
     return 1;
+}
+
+/* ---- Model Exchange ---- */
+
+#if N_STATES != PLANT_NX
+#error "the variable list's continuous states must be the plant's x = [q_l, q_l', q_m, q_m']"
+#endif
+
+void model_get_states(const Instance *inst, double x[N_STATES])
+{
+    memcpy(x, inst->d.m.x, sizeof inst->d.m.x);
+}
+
+void model_set_states(Instance *inst, const double x[N_STATES])
+{
+    memcpy(inst->d.m.x, x, sizeof inst->d.m.x);
+}
+
+fmi2Status model_evaluate(Instance *inst, int outputs)
+{
+    ModelData *m = &inst->d.m;
+    double u[NDOF], F[3], dx[PLANT_NX];
+    int i;
+    for (i = 0; i < 3; i++)
+        F[i] = R(VR_F_contact + i);
+    if (outputs) {
+        actuator(inst, inst->d.time, 0, u);
+    } else {
+        /* co-simulation: tau_applied, tau_error, saturated stay those of the last step */
+        const double p = torque_error_profile(m, inst->d.time);
+        for (i = 0; i < NDOF; i++) {
+            const double sat = saturate(R(VR_tau + i), m->tau_max[i]);
+            u[i] = sat + m->te_amplitude * sat * p;
+        }
+    }
+    if (derivative(m, m->x, u, F, dx) != 0) {
+        log_error(inst, "t = %.9g: the mass matrix is not positive definite (or the state is not "
+                  "finite) at the present state", inst->d.time);
+        return fmi2Error;
+    }
+    for (i = 0; i < NDOF; i++) {
+        R(VR_ddq_link + i) = dx[NDOF + i];
+        R(VR_ddq + i) = dx[3 * NDOF + i];
+    }
+    if (outputs) {
+        m->energy = total_energy(m, m->x, &m->energy_gravity);
+        write_outputs(inst);
+    }
+    return fmi2OK;
 }
