@@ -86,7 +86,9 @@ def test_binary_needs_only_libc_and_libm_and_holds_no_writable_globals(built, tm
                                   text=True).stdout
         names = {line.split()[-1] for line in exported.splitlines()}
         assert all(n.startswith("fmi2") or n.startswith("_") for n in names), names
-        assert len([n for n in names if n.startswith("fmi2")]) == 34  # the whole FMI 2.0 CS API
+        # the whole FMI 2.0 CS API, and the 10 Model Exchange functions where the model has states
+        expected = 34 + (10 if built[kind].model.states else 0)
+        assert len([n for n in names if n.startswith("fmi2")]) == expected
 
 
 def test_two_instances_in_one_process_match_one_alone():

@@ -141,3 +141,19 @@ def test_win64_dlls_under_wine_match_the_linux64_run(hosts, law):
     assert d[:, :N].max() <= bound_q
     assert d[:, N:2 * N].max() <= bound_dq
     assert d[:, 2 * N:].max() <= bound_tau
+
+
+def test_win64_dlls_need_only_windows_own_libraries(hosts):
+    """The DLLs import only KERNEL32 and msvcrt (libgcc linked in statically) and export
+    the FMI 2.0 API: they load on any 64-bit Windows without the mingw runtime."""
+    out, controller, plant = hosts
+    objdump = shutil.which("x86_64-w64-mingw32-objdump")
+    assert objdump, "x86_64-w64-mingw32-objdump (binutils-mingw-w64) comes with mingw-w64"
+    for built, name in ((controller, "controller"), (plant, "plant")):
+        dump = subprocess.run([objdump, "-p", str(out / f"{name}.dll")], check=True, capture_output=True,
+                              text=True).stdout
+        imported = sorted(line.split(":", 1)[1].strip() for line in dump.splitlines() if "DLL Name:" in line)
+        assert imported == ["KERNEL32.dll", "msvcrt.dll"]
+        for function in ("fmi2Instantiate", "fmi2DoStep", "fmi2GetReal", "fmi2SerializeFMUstate"):
+            assert function in dump
+        assert ("fmi2GetDerivatives" in dump) == bool(built.model.states)
