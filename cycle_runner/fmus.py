@@ -2,8 +2,9 @@
 
 An FMU is built per (kind, number of joints, FMI version): its modelDescription.xml
 and C variable tables are generated from cycle_runner.variables, its C sources (the
-FMI layer of its version, fmu/arm/, the kind's model and the official FMI headers
-vendored in fmu/include/) are copied flat into ``sources/`` (so any importer can
+FMI layer of its version, the checks both layers share from fmu/common/, fmu/arm/, the
+kind's model and the official FMI headers vendored in fmu/include/) are copied flat into
+``sources/`` (so any importer can
 rebuild it: ``fmpy compile`` reads the FMI 2.0 SourceFiles and the FMI 3.0
 ``sources/buildDescription.xml``), and the system C compiler makes the Linux binary.
 Where Debian's mingw-w64 cross-compiler is installed the FMU also carries the Windows
@@ -99,7 +100,7 @@ def _source_files(kind: str, fmi_version: str = "2.0") -> list[Path]:
                          "('pip install .' or 'pip install -e .' from its checkout)")
     layer = FMI_LAYER[fmi_version]
     files: list[Path] = []
-    for folder in (layer, "arm", kind):  # with subfolders (controller/laws/), copied flat
+    for folder in (layer, "common", "arm", kind):  # with subfolders (controller/laws/), copied flat
         files += sorted(p for p in (FMU_ROOT / folder).rglob("*") if p.suffix in (".c", ".h"))
     files += sorted((FMU_ROOT / "include" / layer).glob("*.h"))
     return files

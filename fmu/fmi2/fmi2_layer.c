@@ -3,9 +3,11 @@
  * Each function checks the instance's state against its mask of allowed
  * states, then dispatches by value reference into the instance's typed
  * arrays. The model provides model_initialize, model_do_step and
- * model_check_state. Values are checked here against the bounds and relations
- * generated from the variable list (variables.c): parameters before the model
- * initializes, inputs when they are set, a restored FMU state field by field.
+ * model_check_state. Values are checked against the bounds and relations
+ * generated from the variable list (variables.c; the checks in fmu/common/, shared
+ * with the FMI 3.0 layer): parameters before the model initializes, inputs when
+ * they are set, a restored FMU state field by field. A model with continuous states
+ * (N_STATES > 0) also gets Model Exchange: its states and derivatives, no events.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -14,6 +16,7 @@
 #include <string.h>
 
 #include "instance.h"
+#include "layer_checks.h"
 
 #define ANY_STATE (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | \
                    STATE_TERMINATED | STATE_ERROR | STATE_FATAL | STATE_EVENT_MODE | \
@@ -89,70 +92,12 @@ static int allowed(Instance *inst, const char *function, int mask)
     return 0;
 }
 
-/* ---------------------------------------------------------------- bounds */
-
-static int is_parameter(unsigned char causality)
-{
-    return causality == CAUSALITY_PARAMETER || causality == CAUSALITY_TUNABLE_PARAMETER;
-}
-
-static const char *value_kind(unsigned char causality)
-{
-    return causality == CAUSALITY_INPUT ? "input" : is_parameter(causality) ? "parameter" : "output";
-}
-
-/* 1 (after logging "<prefix>[<kind> ]<name> = <value> ...") if the Real `vr` may not take
- * value v: not finite, or outside its bounds when `ranged`. */
-static int real_refused(Instance *inst, const char *prefix, int vr, double v, int ranged)
-{
-    const char *kind = value_kind(REAL_CAUSALITY[vr]);
-    if (!isfinite(v)) {
-        log_error(inst, "%s%s = %g is not a finite number", prefix, REAL_NAME[vr], v);
-        return 1;
-    }
-    if (ranged && ((REAL_MIN_EXCLUSIVE[vr] ? v <= REAL_MIN[vr] : v < REAL_MIN[vr]) || v > REAL_MAX[vr])) {
-        log_error(inst, "%s%s %s = %g is out of range; allowed: %c%g, %g]", prefix, kind, REAL_NAME[vr],
-                  v, REAL_MIN_EXCLUSIVE[vr] ? '(' : '[', REAL_MIN[vr], REAL_MAX[vr]);
-        return 1;
-    }
-    return 0;
-}
-
-static int integer_refused(Instance *inst, const char *prefix, int vr, int v)
-{
-    if (v < INTEGER_MIN[vr] || v > INTEGER_MAX[vr]) {
-        log_error(inst, "%s%s %s = %d is out of range; allowed: [%d, %d]", prefix,
-                  value_kind(INTEGER_CAUSALITY[vr]), INTEGER_NAME[vr], v, INTEGER_MIN[vr], INTEGER_MAX[vr]);
-        return 1;
-    }
-    return 0;
-}
-
-static void report_error(void *ctx, const char *message)
-{
-    log_error((Instance *)ctx, "%s", message);
-}
-
-/* Every parameter within its bounds, then every relation: the number of violations,
- * each logged as cycle_runner.variables.ModelVariables.check words it. */
-static int parameter_violations(Instance *inst, const char *prefix)
-{
-    int bad = 0, vr;
-    for (vr = 0; vr < N_REAL; vr++)
-        if (is_parameter(REAL_CAUSALITY[vr]))
-            bad += real_refused(inst, prefix, vr, inst->d.r[vr], 1);
-    for (vr = 0; vr < N_INTEGER; vr++)
-        if (is_parameter(INTEGER_CAUSALITY[vr]))
-            bad += integer_refused(inst, prefix, vr, inst->d.i[vr]);
-    if (bad)
-        return bad;
-    return variables_check_relations(inst->d.r, inst->d.i, inst->d.b, report_error, inst);
-}
+/* ---------------------------------------------------------------- initialization */
 
 /* The parameters are checked here, so a model initializes only from values in range. */
 static fmi2Status initialize_model(Instance *inst)
 {
-    if (parameter_violations(inst, "") != 0)
+    if (layer_parameter_violations(inst, "") != 0)
         return fmi2Error;
     inst->stale = 1;
     return model_initialize(inst);
@@ -185,44 +130,6 @@ static fmi2Status update_in_initialization(Instance *inst)
 {
     if (inst->d.state != STATE_INITIALIZATION) return fmi2OK;
     return initialize_model(inst);
-}
-
-/* ---------------------------------------------------------------- start values */
-
-static void set_start_values(Instance *inst)
-{
-    int k;
-    for (k = 0; k < N_REAL; k++) inst->d.r[k] = REAL_START[k];
-    for (k = 0; k < N_INTEGER; k++) inst->d.i[k] = INTEGER_START[k];
-    for (k = 0; k < N_BOOLEAN; k++) inst->d.b[k] = BOOLEAN_START[k];
-    for (k = 0; k < N_STRING; k++) {
-        strncpy(inst->d.s[k], STRING_START[k], STRING_MAX - 1);
-        inst->d.s[k][STRING_MAX - 1] = '\0';
-    }
-    memset(&inst->d.m, 0, sizeof inst->d.m);
-    inst->d.time = 0.0;
-}
-
-/* May a variable of this causality be set in the instance's current state?
- * Inputs and tunable parameters always (where setting is allowed at all);
- * fixed parameters only before initialization ends. */
-static int settable(const Instance *inst, unsigned char causality)
-{
-    if (causality == CAUSALITY_INPUT || causality == CAUSALITY_TUNABLE_PARAMETER) return 1;
-    if (causality == CAUSALITY_PARAMETER)
-        return inst->d.state & (STATE_INSTANTIATED | STATE_INITIALIZATION);
-    return 0;
-}
-
-static const char *causality_name(unsigned char c)
-{
-    switch (c) {
-    case CAUSALITY_PARAMETER: return "fixed parameter";
-    case CAUSALITY_TUNABLE_PARAMETER: return "tunable parameter";
-    case CAUSALITY_INPUT: return "input";
-    case CAUSALITY_OUTPUT: return "output";
-    default: return "local";
-    }
 }
 
 /* ---------------------------------------------------------------- common functions */
@@ -273,7 +180,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         functions->freeMemory(inst);
         return NULL;
     }
-    set_start_values(inst);
+    layer_set_start_values(inst);
     inst->model_exchange = fmuType == fmi2ModelExchange;
     inst->stale = 1;
     for (k = 0; k < N_STRING; k++) inst->string_ptr[k] = inst->d.s[k];
@@ -344,7 +251,7 @@ fmi2Status fmi2Reset(fmi2Component c)
 {
     Instance *inst = (Instance *)c;
     if (!allowed(inst, "fmi2Reset", MASK_Reset)) return fmi2Error;
-    set_start_values(inst);
+    layer_set_start_values(inst);
     inst->stale = 1;
     inst->d.state = STATE_INSTANTIATED;
     return fmi2OK;
@@ -432,12 +339,12 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     for (k = 0; k < nvr; k++) {
         const unsigned char causality = REAL_CAUSALITY[vr[k]];
         const int tuned = causality == CAUSALITY_TUNABLE_PARAMETER && inst->d.state == STATE_STEP_COMPLETE;
-        if (!settable(inst, causality)) {
+        if (!layer_settable(inst, causality)) {
             log_error(inst, "fmi2SetReal: %s (%s) cannot be set in this state",
-                      REAL_NAME[vr[k]], causality_name(causality));
+                      REAL_NAME[vr[k]], layer_causality_name(causality));
             return fmi2Error;
         }
-        if (real_refused(inst, "fmi2SetReal: ", (int)vr[k], value[k], causality == CAUSALITY_INPUT || tuned))
+        if (layer_real_refused(inst, "fmi2SetReal: ", (int)vr[k], value[k], causality == CAUSALITY_INPUT || tuned))
             return fmi2Error;
         retune |= tuned;
     }
@@ -445,7 +352,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         double previous[N_REAL + 1];
         memcpy(previous, inst->d.r, sizeof previous);
         for (k = 0; k < nvr; k++) inst->d.r[vr[k]] = value[k];
-        if (variables_check_relations(inst->d.r, inst->d.i, inst->d.b, report_error, inst) != 0) {
+        if (variables_check_relations(inst->d.r, inst->d.i, inst->d.b, layer_report_error, inst) != 0) {
             memcpy(inst->d.r, previous, sizeof previous);
             return fmi2Error;
         }
@@ -467,12 +374,12 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     for (k = 0; k < nvr; k++) {
         const unsigned char causality = INTEGER_CAUSALITY[vr[k]];
         const int tuned = causality == CAUSALITY_TUNABLE_PARAMETER && inst->d.state == STATE_STEP_COMPLETE;
-        if (!settable(inst, causality)) {
+        if (!layer_settable(inst, causality)) {
             log_error(inst, "fmi2SetInteger: %s (%s) cannot be set in this state",
-                      INTEGER_NAME[vr[k]], causality_name(causality));
+                      INTEGER_NAME[vr[k]], layer_causality_name(causality));
             return fmi2Error;
         }
-        if ((causality == CAUSALITY_INPUT || tuned) && integer_refused(inst, "fmi2SetInteger: ", (int)vr[k], value[k]))
+        if ((causality == CAUSALITY_INPUT || tuned) && layer_integer_refused(inst, "fmi2SetInteger: ", (int)vr[k], value[k]))
             return fmi2Error;
         retune |= tuned;
     }
@@ -480,7 +387,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
         int previous[N_INTEGER + 1];
         memcpy(previous, inst->d.i, sizeof previous);
         for (k = 0; k < nvr; k++) inst->d.i[vr[k]] = value[k];
-        if (variables_check_relations(inst->d.r, inst->d.i, inst->d.b, report_error, inst) != 0) {
+        if (variables_check_relations(inst->d.r, inst->d.i, inst->d.b, layer_report_error, inst) != 0) {
             memcpy(inst->d.i, previous, sizeof previous);
             return fmi2Error;
         }
@@ -497,9 +404,9 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     if (!allowed(inst, "fmi2SetBoolean", MASK_Set)) return fmi2Error;
     CHECK_VRS("fmi2SetBoolean", N_BOOLEAN);
     for (k = 0; k < nvr; k++) {
-        if (!settable(inst, BOOLEAN_CAUSALITY[vr[k]])) {
+        if (!layer_settable(inst, BOOLEAN_CAUSALITY[vr[k]])) {
             log_error(inst, "fmi2SetBoolean: %s (%s) cannot be set in this state",
-                      BOOLEAN_NAME[vr[k]], causality_name(BOOLEAN_CAUSALITY[vr[k]]));
+                      BOOLEAN_NAME[vr[k]], layer_causality_name(BOOLEAN_CAUSALITY[vr[k]]));
             return fmi2Error;
         }
     }
@@ -514,9 +421,9 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     if (!allowed(inst, "fmi2SetString", MASK_Set)) return fmi2Error;
     CHECK_VRS("fmi2SetString", N_STRING);
     for (k = 0; k < nvr; k++) {
-        if (!settable(inst, STRING_CAUSALITY[vr[k]])) {
+        if (!layer_settable(inst, STRING_CAUSALITY[vr[k]])) {
             log_error(inst, "fmi2SetString: %s (%s) cannot be set in this state",
-                      STRING_NAME[vr[k]], causality_name(STRING_CAUSALITY[vr[k]]));
+                      STRING_NAME[vr[k]], layer_causality_name(STRING_CAUSALITY[vr[k]]));
             return fmi2Error;
         }
         if (!value[k] || strlen(value[k]) >= STRING_MAX) {
@@ -541,7 +448,6 @@ static int state_is_valid(Instance *inst, const char *function)
 {
     const InstanceData *d = &inst->d;
     char prefix[64];
-    int bad = 0, k, live;
     snprintf(prefix, sizeof prefix, "%s: ", function);
     if (d->state != STATE_INSTANTIATED && d->state != STATE_INITIALIZATION && d->state != STATE_STEP_COMPLETE
         && d->state != STATE_TERMINATED && d->state != STATE_ERROR
@@ -549,37 +455,8 @@ static int state_is_valid(Instance *inst, const char *function)
         log_error(inst, "%smodel state %d is not one an FMU state can hold", prefix, d->state);
         return 0;
     }
-    live = d->state & (STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR | ME_RUNNING);
-    if (!isfinite(d->time)) {
-        log_error(inst, "%stime = %g is not finite", prefix, d->time);
-        bad++;
-    }
-    for (k = 0; k < N_STRING; k++)
-        if (!memchr(d->s[k], '\0', STRING_MAX)) {
-            log_error(inst, "%sstring %s is not terminated", prefix, STRING_NAME[k]);
-            bad++;
-        }
-    for (k = 0; k < N_REAL; k++) {
-        const unsigned char causality = REAL_CAUSALITY[k];
-        if (causality == CAUSALITY_INPUT || is_parameter(causality))
-            bad += real_refused(inst, prefix, k, d->r[k], causality == CAUSALITY_INPUT || live);
-        else if (d->state != STATE_ERROR)
-            bad += real_refused(inst, prefix, k, d->r[k], 0);
-    }
-    for (k = 0; k < N_INTEGER; k++)
-        if (INTEGER_CAUSALITY[k] == CAUSALITY_INPUT || (live && is_parameter(INTEGER_CAUSALITY[k])))
-            bad += integer_refused(inst, prefix, k, d->i[k]);
-    for (k = 0; k < N_BOOLEAN; k++)
-        if (d->b[k] != 0 && d->b[k] != 1) {
-            log_error(inst, "%s%s = %d is not a boolean (0 or 1)", prefix, BOOLEAN_NAME[k], d->b[k]);
-            bad++;
-        }
-    if (bad == 0 && live) {
-        bad += variables_check_relations(d->r, d->i, d->b, report_error, inst);
-        if (bad == 0 && !model_check_state(inst))
-            bad++;
-    }
-    return bad == 0;
+    return layer_data_valid(inst, prefix,
+                            d->state & (STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR | ME_RUNNING));
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)

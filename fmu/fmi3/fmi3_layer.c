@@ -1,7 +1,7 @@
 /* FMI 3.0 co-simulation API, written once for every model of the project, on the same
  * model hooks and generated variable tables as the FMI 2.0 layer (fmu/fmi2/fmi2_layer.c):
  * per-function masks of allowed states, value references mapped onto the typed arrays
- * (fmi3_vr.h), the same bounds, relation and restored-state checks with the same messages.
+ * (fmi3_vr.h), the same bounds, relation and restored-state checks (fmu/common/).
  * Co-simulation only (no event mode, no intermediate update); the other interfaces'
  * functions exist and return fmi3Error with a log message.
  */
@@ -12,6 +12,7 @@
 #include <string.h>
 
 #include "instance.h"
+#include "layer_checks.h"
 #include "fmi3_vr.h"
 
 #define ANY_STATE (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | \
@@ -72,65 +73,11 @@ static int allowed(Instance *inst, const char *function, int mask)
     return 0;
 }
 
-/* ---------------------------------------------------------------- bounds */
-
-static int is_parameter(unsigned char causality)
-{
-    return causality == CAUSALITY_PARAMETER || causality == CAUSALITY_TUNABLE_PARAMETER;
-}
-
-static const char *value_kind(unsigned char causality)
-{
-    return causality == CAUSALITY_INPUT ? "input" : is_parameter(causality) ? "parameter" : "output";
-}
-
-static int real_refused(Instance *inst, const char *prefix, int vr, double v, int ranged)
-{
-    const char *kind = value_kind(REAL_CAUSALITY[vr]);
-    if (!isfinite(v)) {
-        log_error(inst, "%s%s = %g is not a finite number", prefix, REAL_NAME[vr], v);
-        return 1;
-    }
-    if (ranged && ((REAL_MIN_EXCLUSIVE[vr] ? v <= REAL_MIN[vr] : v < REAL_MIN[vr]) || v > REAL_MAX[vr])) {
-        log_error(inst, "%s%s %s = %g is out of range; allowed: %c%g, %g]", prefix, kind, REAL_NAME[vr],
-                  v, REAL_MIN_EXCLUSIVE[vr] ? '(' : '[', REAL_MIN[vr], REAL_MAX[vr]);
-        return 1;
-    }
-    return 0;
-}
-
-static int integer_refused(Instance *inst, const char *prefix, int vr, int v)
-{
-    if (v < INTEGER_MIN[vr] || v > INTEGER_MAX[vr]) {
-        log_error(inst, "%s%s %s = %d is out of range; allowed: [%d, %d]", prefix,
-                  value_kind(INTEGER_CAUSALITY[vr]), INTEGER_NAME[vr], v, INTEGER_MIN[vr], INTEGER_MAX[vr]);
-        return 1;
-    }
-    return 0;
-}
-
-static void report_error(void *ctx, const char *message)
-{
-    log_error((Instance *)ctx, "%s", message);
-}
-
-static int parameter_violations(Instance *inst, const char *prefix)
-{
-    int bad = 0, vr;
-    for (vr = 0; vr < N_REAL; vr++)
-        if (is_parameter(REAL_CAUSALITY[vr]))
-            bad += real_refused(inst, prefix, vr, inst->d.r[vr], 1);
-    for (vr = 0; vr < N_INTEGER; vr++)
-        if (is_parameter(INTEGER_CAUSALITY[vr]))
-            bad += integer_refused(inst, prefix, vr, inst->d.i[vr]);
-    if (bad)
-        return bad;
-    return variables_check_relations(inst->d.r, inst->d.i, inst->d.b, report_error, inst);
-}
+/* ---------------------------------------------------------------- initialization */
 
 static fmi3Status initialize_model(Instance *inst)
 {
-    if (parameter_violations(inst, "") != 0)
+    if (layer_parameter_violations(inst, "") != 0)
         return fmi3Error;
     inst->stale = 1;
     return model_initialize(inst);
@@ -158,41 +105,6 @@ static fmi3Status evaluate_if_stale(Instance *inst, const int index[], size_t n)
     (void)inst; (void)index; (void)n;
 #endif
     return fmi3OK;
-}
-
-/* ---------------------------------------------------------------- start values */
-
-static void set_start_values(Instance *inst)
-{
-    int k;
-    for (k = 0; k < N_REAL; k++) inst->d.r[k] = REAL_START[k];
-    for (k = 0; k < N_INTEGER; k++) inst->d.i[k] = INTEGER_START[k];
-    for (k = 0; k < N_BOOLEAN; k++) inst->d.b[k] = BOOLEAN_START[k];
-    for (k = 0; k < N_STRING; k++) {
-        strncpy(inst->d.s[k], STRING_START[k], STRING_MAX - 1);
-        inst->d.s[k][STRING_MAX - 1] = '\0';
-    }
-    memset(&inst->d.m, 0, sizeof inst->d.m);
-    inst->d.time = 0.0;
-}
-
-static int settable(const Instance *inst, unsigned char causality)
-{
-    if (causality == CAUSALITY_INPUT || causality == CAUSALITY_TUNABLE_PARAMETER) return 1;
-    if (causality == CAUSALITY_PARAMETER)
-        return inst->d.state & (STATE_INSTANTIATED | STATE_INITIALIZATION);
-    return 0;
-}
-
-static const char *causality_name(unsigned char c)
-{
-    switch (c) {
-    case CAUSALITY_PARAMETER: return "fixed parameter";
-    case CAUSALITY_TUNABLE_PARAMETER: return "tunable parameter";
-    case CAUSALITY_INPUT: return "input";
-    case CAUSALITY_OUTPUT: return "output";
-    default: return "local";
-    }
 }
 
 /* ---------------------------------------------------------------- value references */
@@ -284,7 +196,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
         free(inst);
         return NULL;
     }
-    set_start_values(inst);
+    layer_set_start_values(inst);
     inst->stale = 1;
     for (k = 0; k < N_STRING; k++) inst->string_ptr[k] = inst->d.s[k];
     inst->d.state = STATE_INSTANTIATED;
@@ -366,7 +278,7 @@ fmi3Status fmi3Reset(fmi3Instance c)
 {
     Instance *inst = (Instance *)c;
     if (!allowed(inst, "fmi3Reset", MASK_Reset)) return fmi3Error;
-    set_start_values(inst);
+    layer_set_start_values(inst);
     inst->stale = 1;
     inst->d.state = STATE_INSTANTIATED;
     return fmi3OK;
@@ -446,12 +358,12 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     for (k = 0; k < nvr; k++) {
         const unsigned char causality = REAL_CAUSALITY[index[k]];
         const int tuned = causality == CAUSALITY_TUNABLE_PARAMETER && inst->d.state == STATE_STEP_COMPLETE;
-        if (!settable(inst, causality)) {
+        if (!layer_settable(inst, causality)) {
             log_error(inst, "fmi3SetFloat64: %s (%s) cannot be set in this state",
-                      REAL_NAME[index[k]], causality_name(causality));
+                      REAL_NAME[index[k]], layer_causality_name(causality));
             return fmi3Error;
         }
-        if (real_refused(inst, "fmi3SetFloat64: ", index[k], values[k], causality == CAUSALITY_INPUT || tuned))
+        if (layer_real_refused(inst, "fmi3SetFloat64: ", index[k], values[k], causality == CAUSALITY_INPUT || tuned))
             return fmi3Error;
         retune |= tuned;
     }
@@ -459,7 +371,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
         double previous[N_REAL + 1];
         memcpy(previous, inst->d.r, sizeof previous);
         for (k = 0; k < nvr; k++) inst->d.r[index[k]] = values[k];
-        if (variables_check_relations(inst->d.r, inst->d.i, inst->d.b, report_error, inst) != 0) {
+        if (variables_check_relations(inst->d.r, inst->d.i, inst->d.b, layer_report_error, inst) != 0) {
             memcpy(inst->d.r, previous, sizeof previous);
             return fmi3Error;
         }
@@ -484,12 +396,12 @@ fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nv
     for (k = 0; k < nvr; k++) {
         const unsigned char causality = INTEGER_CAUSALITY[index[k]];
         const int tuned = causality == CAUSALITY_TUNABLE_PARAMETER && inst->d.state == STATE_STEP_COMPLETE;
-        if (!settable(inst, causality)) {
+        if (!layer_settable(inst, causality)) {
             log_error(inst, "fmi3SetInt32: %s (%s) cannot be set in this state",
-                      INTEGER_NAME[index[k]], causality_name(causality));
+                      INTEGER_NAME[index[k]], layer_causality_name(causality));
             return fmi3Error;
         }
-        if ((causality == CAUSALITY_INPUT || tuned) && integer_refused(inst, "fmi3SetInt32: ", index[k], values[k]))
+        if ((causality == CAUSALITY_INPUT || tuned) && layer_integer_refused(inst, "fmi3SetInt32: ", index[k], values[k]))
             return fmi3Error;
         retune |= tuned;
     }
@@ -497,7 +409,7 @@ fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nv
         int previous[N_INTEGER + 1];
         memcpy(previous, inst->d.i, sizeof previous);
         for (k = 0; k < nvr; k++) inst->d.i[index[k]] = values[k];
-        if (variables_check_relations(inst->d.r, inst->d.i, inst->d.b, report_error, inst) != 0) {
+        if (variables_check_relations(inst->d.r, inst->d.i, inst->d.b, layer_report_error, inst) != 0) {
             memcpy(inst->d.i, previous, sizeof previous);
             return fmi3Error;
         }
@@ -517,9 +429,9 @@ fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     if (!map_vrs(inst, "fmi3SetBoolean", vr, nvr, values, nValues, VR3_BOOLEAN_OFFSET, N_BOOLEAN, 0, index))
         return fmi3Error;
     for (k = 0; k < nvr; k++)
-        if (!settable(inst, BOOLEAN_CAUSALITY[index[k]])) {
+        if (!layer_settable(inst, BOOLEAN_CAUSALITY[index[k]])) {
             log_error(inst, "fmi3SetBoolean: %s (%s) cannot be set in this state",
-                      BOOLEAN_NAME[index[k]], causality_name(BOOLEAN_CAUSALITY[index[k]]));
+                      BOOLEAN_NAME[index[k]], layer_causality_name(BOOLEAN_CAUSALITY[index[k]]));
             return fmi3Error;
         }
     for (k = 0; k < nvr; k++) inst->d.b[index[k]] = values[k] ? 1 : 0;
@@ -536,9 +448,9 @@ fmi3Status fmi3SetString(fmi3Instance c, const fmi3ValueReference vr[], size_t n
     if (!map_vrs(inst, "fmi3SetString", vr, nvr, values, nValues, VR3_STRING_OFFSET, N_STRING, 0, index))
         return fmi3Error;
     for (k = 0; k < nvr; k++) {
-        if (!settable(inst, STRING_CAUSALITY[index[k]])) {
+        if (!layer_settable(inst, STRING_CAUSALITY[index[k]])) {
             log_error(inst, "fmi3SetString: %s (%s) cannot be set in this state",
-                      STRING_NAME[index[k]], causality_name(STRING_CAUSALITY[index[k]]));
+                      STRING_NAME[index[k]], layer_causality_name(STRING_CAUSALITY[index[k]]));
             return fmi3Error;
         }
         if (!values[k] || strlen(values[k]) >= STRING_MAX) {
@@ -608,44 +520,13 @@ static int state_is_valid(Instance *inst, const char *function)
 {
     const InstanceData *d = &inst->d;
     char prefix[64];
-    int bad = 0, k, live;
     snprintf(prefix, sizeof prefix, "%s: ", function);
     if (d->state != STATE_INSTANTIATED && d->state != STATE_INITIALIZATION && d->state != STATE_STEP_COMPLETE
         && d->state != STATE_TERMINATED && d->state != STATE_ERROR) {
         log_error(inst, "%smodel state %d is not one an FMU state can hold", prefix, d->state);
         return 0;
     }
-    live = d->state & (STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR);
-    if (!isfinite(d->time)) {
-        log_error(inst, "%stime = %g is not finite", prefix, d->time);
-        bad++;
-    }
-    for (k = 0; k < N_STRING; k++)
-        if (!memchr(d->s[k], '\0', STRING_MAX)) {
-            log_error(inst, "%sstring %s is not terminated", prefix, STRING_NAME[k]);
-            bad++;
-        }
-    for (k = 0; k < N_REAL; k++) {
-        const unsigned char causality = REAL_CAUSALITY[k];
-        if (causality == CAUSALITY_INPUT || is_parameter(causality))
-            bad += real_refused(inst, prefix, k, d->r[k], causality == CAUSALITY_INPUT || live);
-        else if (d->state != STATE_ERROR)
-            bad += real_refused(inst, prefix, k, d->r[k], 0);
-    }
-    for (k = 0; k < N_INTEGER; k++)
-        if (INTEGER_CAUSALITY[k] == CAUSALITY_INPUT || (live && is_parameter(INTEGER_CAUSALITY[k])))
-            bad += integer_refused(inst, prefix, k, d->i[k]);
-    for (k = 0; k < N_BOOLEAN; k++)
-        if (d->b[k] != 0 && d->b[k] != 1) {
-            log_error(inst, "%s%s = %d is not a boolean (0 or 1)", prefix, BOOLEAN_NAME[k], d->b[k]);
-            bad++;
-        }
-    if (bad == 0 && live) {
-        bad += variables_check_relations(d->r, d->i, d->b, report_error, inst);
-        if (bad == 0 && !model_check_state(inst))
-            bad++;
-    }
-    return bad == 0;
+    return layer_data_valid(inst, prefix, d->state & (STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR));
 }
 
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *FMUState)
