@@ -437,7 +437,7 @@ def states_source(model: ModelVariables) -> str:
 
 
 # ---------------------------------------------------------------------------------------------
-# FMI 3.0: the same variables as scalars (structured names q[1], com[2,3] are legal FMI 3.0
+# FMI 3.0 (co-simulation, and Model Exchange for a model with states): the same variables as scalars (structured names q[1], com[2,3] are legal FMI 3.0
 # names, and every importer wires scalars), value references unique across types: 0 is the
 # independent variable `time`, then the Reals, Integers (Int32), Booleans and Strings in turn.
 
@@ -473,16 +473,27 @@ def _fmi3_start(s: ScalarVariable) -> str:
 
 
 def model_description_fmi3(model: ModelVariables, token: str, model_identifier: str) -> str:
-    """modelDescription.xml for FMI 3.0 co-simulation (its sources: buildDescription.xml)."""
+    """modelDescription.xml for FMI 3.0 co-simulation and, for a model with continuous states,
+    Model Exchange (its sources: buildDescription.xml)."""
     scalars = model.scalars()
     vr3 = fmi3_value_references(model)
     units = sorted({s.unit for s in scalars if s.unit})
+    derivative_of = {}
+    for state in model.states:
+        for ds, ss in zip(model.derivative(state).scalar_names(), model.variable(state).scalar_names()):
+            derivative_of[ds] = f' derivative="{vr3[ss]}"'
+    interfaces = []
+    if model.states:
+        interfaces.append(f'  <ModelExchange modelIdentifier={quoteattr(model_identifier)}'
+                          ' canGetAndSetFMUState="true" canSerializeFMUState="true"'
+                          ' needsCompletedIntegratorStep="false"/>')
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         '<fmiModelDescription fmiVersion="3.0"'
         f' modelName={quoteattr(model.model_name)} instantiationToken={quoteattr(token)}'
         f' description={quoteattr(model.description)} generationTool="{GENERATOR}"'
         ' variableNamingConvention="structured">',
+        *interfaces,
         f'  <CoSimulation modelIdentifier={quoteattr(model_identifier)}'
         ' canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true"'
         ' canSerializeFMUState="true" canReturnEarlyAfterIntermediateUpdate="false"'
@@ -514,13 +525,18 @@ def model_description_fmi3(model: ModelVariables, token: str, model_identifier: 
             value = quoteattr(str(s.start or "")) if start else None
             lines.append(f"    <{tag} {attrs}>" + (f"<Start value={value}/></{tag}>" if value else f"</{tag}>"))
         else:
-            lines.append(f"    <{tag} {attrs}{unit}{_fmi3_start(s) if start else ''}{_bounds_attrs(s)}/>")
+            lines.append(f"    <{tag} {attrs}{unit}{_fmi3_start(s) if start else ''}{_bounds_attrs(s)}"
+                         f"{derivative_of.get(s.name, '')}/>")
     lines += ["  </ModelVariables>", "  <ModelStructure>"]
-    # Co-simulation only: every output is computed in doStep (or, in initialization mode,
-    # from every parameter and input), so no output reads an input directly at a step.
+    # As in FMI 2.0: each output's declared inputs and states; in initialization mode an
+    # output follows every parameter and input (no dependencies given)
+    deps = dependencies(model)
     outputs = [s for s in scalars if s.causality == "output"]
-    lines += [f'    <Output valueReference="{vr3[s.name]}" dependencies=""/>' for s in outputs]
-    lines += [f'    <InitialUnknown valueReference="{vr3[s.name]}"/>' for s in outputs]
+    lines += [f'    <Output valueReference="{vr3[s.name]}"'
+              f' dependencies="{" ".join(str(vr3[d]) for d in deps[s.name])}"/>' for s in outputs]
+    lines += [f'    <ContinuousStateDerivative valueReference="{vr3[n]}"/>' for n in _derivative_names(model)]
+    initial = sorted({vr3[s.name] for s in outputs} | {vr3[n] for n in _state_and_derivative_names(model)})
+    lines += [f'    <InitialUnknown valueReference="{v}"/>' for v in initial]
     lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
     return "\n".join(lines)
 

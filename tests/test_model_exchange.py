@@ -1,6 +1,6 @@
 """The plant FMU's Model Exchange interface (the same FMU as for co-simulation): its
 continuous states and derivatives, integrated by fmpy's CVode, against the co-simulation
-run's RK4 on the same joint torques."""
+run's RK4 on the same joint torques; the FMI 3.0 build's against the FMI 2.0 one's."""
 from __future__ import annotations
 
 import ctypes
@@ -35,14 +35,27 @@ def start_values(built, **extra) -> dict[str, object]:
     return {s.name: v for s, v in built.model.assignments(values)}
 
 
-def test_cvode_on_model_exchange_matches_the_cosimulation_rk4_to_1e_6_rad(plant):
-    """3 s of the 4-DOF arm under held joint torques: CVode (BDF, rtol 1e-10) on the Model
-    Exchange derivatives against the co-simulation FMU's 4 RK4 substeps per 1 ms step.
-    Measured: 1.8e-8 rad apart at most, while the arm swings 9.5 rad on joint 2."""
-    names = [f"q_link[{i}]" for i in range(1, 5)] + [f"q[{i}]" for i in range(1, 5)]
+NAMES = [f"q_link[{i}]" for i in range(1, 5)] + [f"q[{i}]" for i in range(1, 5)]
+
+
+def cvode_run(built):
+    """3 s of the 4-DOF arm under held joint torques, CVode (BDF, rtol 1e-10) on the Model
+    Exchange derivatives, sampled every 10 ms."""
+    return simulate_fmu(str(built.path), fmi_type="ModelExchange", solver="CVode",
+                        start_values=start_values(built), stop_time=3.0, output_interval=1e-2,
+                        relative_tolerance=1e-10, output=NAMES)
+
+
+@pytest.fixture(scope="module")
+def cvode(plant):
+    return cvode_run(plant)
+
+
+def test_cvode_on_model_exchange_matches_the_cosimulation_rk4_to_1e_6_rad(plant, cvode):
+    """CVode against the co-simulation FMU's 4 RK4 substeps per 1 ms step. Measured: 1.8e-8
+    rad apart at most, while the arm swings 9.5 rad on joint 2."""
+    names, me = NAMES, cvode
     sv = start_values(plant)
-    me = simulate_fmu(str(plant.path), fmi_type="ModelExchange", solver="CVode", start_values=sv,
-                      stop_time=3.0, output_interval=1e-2, relative_tolerance=1e-10, output=names)
     cs = simulate_fmu(str(plant.path), fmi_type="CoSimulation", start_values=sv, stop_time=3.0,
                       step_size=1e-3, output_interval=1e-2, output=names)
     assert len(me) == len(cs) == 301 and np.array_equal(me["time"], cs["time"])
@@ -116,3 +129,16 @@ def test_cosimulation_reads_the_derivatives_at_the_present_state(plant):
     v1 = inst.get_real("dq_link")
     assert np.allclose((v1 - v0) / 1e-5, after, rtol=1e-2, atol=5e-4)
     inst.free()
+
+
+def test_fmi3_model_exchange_equals_fmi2_bit_for_bit_under_cvode(cvode):
+    """The FMI 3.0 plant offers Model Exchange too; fmpy's CVode on it gives the FMI 2.0
+    build's trajectory bit for bit (the same derivatives at the same points)."""
+    from fmpy import read_model_description
+    built = build_fmu("plant", 4, fmi_version="3.0")
+    md = read_model_description(str(built.path))
+    assert md.modelExchange is not None and md.coSimulation is not None
+    assert len(md.derivatives) == 16 and md.derivatives[0].variable.derivative.name == "q_link[1]"
+    three = cvode_run(built)
+    for name in NAMES:
+        assert np.array_equal(cvode[name], three[name]), name

@@ -2,8 +2,8 @@
  * model hooks and generated variable tables as the FMI 2.0 layer (fmu/fmi2/fmi2_layer.c):
  * per-function masks of allowed states, value references mapped onto the typed arrays
  * (fmi3_vr.h), the same bounds, relation and restored-state checks (fmu/common/).
- * Co-simulation only (no event mode, no intermediate update); the other interfaces'
- * functions exist and return fmi3Error with a log message.
+ * Co-simulation (no event mode, no intermediate update) and, for a model with continuous
+ * states, Model Exchange; the other functions exist and return fmi3Error with a log message.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -16,16 +16,20 @@
 #include "fmi3_vr.h"
 
 #define ANY_STATE (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | \
-                   STATE_TERMINATED | STATE_ERROR | STATE_FATAL)
+                   STATE_TERMINATED | STATE_ERROR | STATE_FATAL | STATE_EVENT_MODE | \
+                   STATE_CONTINUOUS_TIME)
+#define ME_RUNNING (STATE_EVENT_MODE | STATE_CONTINUOUS_TIME)
 
 /* Per-function masks of allowed states (FMI 3.0 standard, section 4.2, co-simulation). */
 #define MASK_SetDebugLogging (ANY_STATE & ~STATE_FATAL)
 #define MASK_EnterInitializationMode STATE_INSTANTIATED
 #define MASK_ExitInitializationMode STATE_INITIALIZATION
-#define MASK_Terminate (STATE_STEP_COMPLETE | STATE_ERROR)
+#define MASK_Terminate (STATE_STEP_COMPLETE | STATE_ERROR | ME_RUNNING)
 #define MASK_Reset (ANY_STATE & ~STATE_FATAL)
-#define MASK_Get (STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR)
-#define MASK_Set (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE)
+#define MASK_Get (STATE_INITIALIZATION | STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR | ME_RUNNING)
+#define MASK_Set (STATE_INSTANTIATED | STATE_INITIALIZATION | STATE_STEP_COMPLETE | ME_RUNNING)
+/* Model Exchange (FMI 3.0 standard, section 3.2) */
+#define MASK_GetStates (STATE_INITIALIZATION | ME_RUNNING | STATE_TERMINATED | STATE_ERROR)
 #define MASK_FMUState (ANY_STATE & ~STATE_FATAL)
 #define MASK_DoStep STATE_STEP_COMPLETE
 
@@ -94,12 +98,12 @@ static fmi3Status evaluate_if_stale(Instance *inst, const int index[], size_t n)
 {
 #if N_STATES > 0
     size_t k;
-    int needed = 0;
+    int needed = inst->model_exchange && (inst->d.state & (ME_RUNNING | STATE_INITIALIZATION));
     if (!inst->stale) return fmi3OK;
     for (k = 0; k < n && !needed; k++)
         needed = index[k] >= 0 && REAL_IS_DERIVATIVE[index[k]];
     if (!needed) return fmi3OK;
-    if (model_evaluate(inst, 0) > fmi3Warning) return fmi3Error;
+    if (model_evaluate(inst, inst->model_exchange) > fmi3Warning) return fmi3Error;
     inst->stale = 0;
 #else
     (void)inst; (void)index; (void)n;
@@ -209,11 +213,19 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage)
 {
+#if N_STATES > 0
+    Instance *inst = (Instance *)fmi3InstantiateCoSimulation(instanceName, instantiationToken, resourcePath,
+                                                             visible, loggingOn, fmi3False, fmi3False, NULL, 0,
+                                                             instanceEnvironment, logMessage, NULL);
+    if (inst) inst->model_exchange = 1;
+    return inst;
+#else
     (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
     if (logMessage)
         logMessage(instanceEnvironment, fmi3Error, "logError",
                    "fmi3InstantiateModelExchange: this FMU supports co-simulation only");
     return NULL;
+#endif
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
@@ -262,7 +274,7 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance c)
     status = initialize_model(inst);
     if (status > fmi3Warning)
         return status;  /* stay in initialization mode: the importer may correct a parameter */
-    inst->d.state = STATE_STEP_COMPLETE;
+    inst->d.state = inst->model_exchange ? STATE_EVENT_MODE : STATE_STEP_COMPLETE;
     return status;
 }
 
@@ -522,11 +534,13 @@ static int state_is_valid(Instance *inst, const char *function)
     char prefix[64];
     snprintf(prefix, sizeof prefix, "%s: ", function);
     if (d->state != STATE_INSTANTIATED && d->state != STATE_INITIALIZATION && d->state != STATE_STEP_COMPLETE
-        && d->state != STATE_TERMINATED && d->state != STATE_ERROR) {
+        && d->state != STATE_TERMINATED && d->state != STATE_ERROR
+        && !(N_STATES > 0 && inst->model_exchange && (d->state & ME_RUNNING))) {
         log_error(inst, "%smodel state %d is not one an FMU state can hold", prefix, d->state);
         return 0;
     }
-    return layer_data_valid(inst, prefix, d->state & (STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR));
+    return layer_data_valid(inst, prefix,
+                            d->state & (STATE_STEP_COMPLETE | STATE_TERMINATED | STATE_ERROR | ME_RUNNING));
 }
 
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *FMUState)
@@ -696,7 +710,7 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
 
 static fmi3Status not_provided(fmi3Instance c, const char *function)
 {
-    log_error((Instance *)c, "%s: not provided by this FMU (co-simulation only)", function);
+    log_error((Instance *)c, "%s: not provided by this FMU", function);
     return fmi3Error;
 }
 
@@ -745,6 +759,164 @@ fmi3Status fmi3SetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], s
                                 const fmi3UInt64 ct[], const fmi3UInt64 res[])
 { (void)vr; (void)n; (void)ct; (void)res; return not_provided(c, "fmi3SetShiftFraction"); }
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) { return not_provided(c, "fmi3EvaluateDiscreteStates"); }
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
+                                    const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues)
+{ (void)vr; (void)nvr; (void)orders; (void)values; (void)nValues;
+  return not_provided(c, "fmi3GetOutputDerivatives"); }
+fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clock, fmi3Float64 t)
+{ (void)clock; (void)t; return not_provided(c, "fmi3ActivateModelPartition"); }
+
+/* ---------------------------------------------------------------- model exchange */
+
+#if N_STATES > 0
+/* Continuous states and their derivatives only: no event indicators, no time events. */
+
+fmi3Status fmi3EnterEventMode(fmi3Instance c)
+{
+    Instance *inst = (Instance *)c;
+    if (!allowed(inst, "fmi3EnterEventMode", ME_RUNNING)) return fmi3Error;
+    inst->d.state = STATE_EVENT_MODE;
+    return fmi3OK;
+}
+
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesNeedUpdate,
+                                    fmi3Boolean *terminateSimulation,
+                                    fmi3Boolean *nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean *valuesOfContinuousStatesChanged,
+                                    fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime)
+{
+    Instance *inst = (Instance *)c;
+    if (!allowed(inst, "fmi3UpdateDiscreteStates", STATE_EVENT_MODE)) return fmi3Error;
+    if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = fmi3False;
+    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = fmi3False;
+    if (nextEventTimeDefined) *nextEventTimeDefined = fmi3False;
+    if (nextEventTime) *nextEventTime = 0.0;
+    return fmi3OK;
+}
+
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c)
+{
+    Instance *inst = (Instance *)c;
+    if (!allowed(inst, "fmi3EnterContinuousTimeMode", STATE_EVENT_MODE)) return fmi3Error;
+    inst->d.state = STATE_CONTINUOUS_TIME;
+    return fmi3OK;
+}
+
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation)
+{
+    Instance *inst = (Instance *)c;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!allowed(inst, "fmi3CompletedIntegratorStep", STATE_CONTINUOUS_TIME)) return fmi3Error;
+    if (enterEventMode) *enterEventMode = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time)
+{
+    Instance *inst = (Instance *)c;
+    if (!allowed(inst, "fmi3SetTime", ME_RUNNING)) return fmi3Error;
+    if (!isfinite(time)) {
+        log_error(inst, "fmi3SetTime: time %g is not finite", time);
+        return fmi3Error;
+    }
+    inst->d.time = time;
+    inst->stale = 1;
+    return fmi3OK;
+}
+
+static int state_count_ok(Instance *inst, const char *function, const void *array, size_t n)
+{
+    if (n != N_STATES || !array) {
+        log_error(inst, "%s: %lu states given, the FMU has %d", function, (unsigned long)n, N_STATES);
+        return 0;
+    }
+    return 1;
+}
+
+fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 x[], size_t nx)
+{
+    Instance *inst = (Instance *)c;
+    size_t k;
+    if (!allowed(inst, "fmi3SetContinuousStates", STATE_CONTINUOUS_TIME)) return fmi3Error;
+    if (!state_count_ok(inst, "fmi3SetContinuousStates", x, nx)) return fmi3Error;
+    for (k = 0; k < nx; k++)
+        if (!isfinite(x[k])) {
+            log_error(inst, "fmi3SetContinuousStates: %s = %g is not finite", REAL_NAME[STATE_VR[k]], x[k]);
+            return fmi3Error;
+        }
+    model_set_states(inst, x);
+    inst->stale = 1;
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 dx[], size_t nx)
+{
+    Instance *inst = (Instance *)c;
+    size_t k;
+    if (!allowed(inst, "fmi3GetContinuousStateDerivatives", MASK_GetStates)) return fmi3Error;
+    if (!state_count_ok(inst, "fmi3GetContinuousStateDerivatives", dx, nx)) return fmi3Error;
+    if (update_in_initialization(inst) > fmi3Warning) return fmi3Error;
+    if (inst->stale) {
+        if (model_evaluate(inst, inst->model_exchange) > fmi3Warning) return fmi3Error;
+        inst->stale = 0;
+    }
+    for (k = 0; k < nx; k++) dx[k] = inst->d.r[DERIVATIVE_VR[k]];
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 z[], size_t nz)
+{
+    Instance *inst = (Instance *)c;
+    (void)z;
+    if (!allowed(inst, "fmi3GetEventIndicators", MASK_GetStates)) return fmi3Error;
+    if (nz != 0) {
+        log_error(inst, "fmi3GetEventIndicators: %lu asked for, the FMU has none", (unsigned long)nz);
+        return fmi3Error;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t nx)
+{
+    Instance *inst = (Instance *)c;
+    if (!allowed(inst, "fmi3GetContinuousStates", MASK_GetStates)) return fmi3Error;
+    if (!state_count_ok(inst, "fmi3GetContinuousStates", x, nx)) return fmi3Error;
+    if (update_in_initialization(inst) > fmi3Warning) return fmi3Error;
+    model_get_states(inst, x);
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominals[], size_t nx)
+{
+    Instance *inst = (Instance *)c;
+    size_t k;
+    if (!allowed(inst, "fmi3GetNominalsOfContinuousStates", MASK_GetStates | STATE_INSTANTIATED))
+        return fmi3Error;
+    if (!state_count_ok(inst, "fmi3GetNominalsOfContinuousStates", nominals, nx)) return fmi3Error;
+    for (k = 0; k < nx; k++) nominals[k] = 1.0;
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n)
+{
+    Instance *inst = (Instance *)c;
+    if (!inst || !n) return fmi3Error;
+    *n = 0;
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n)
+{
+    Instance *inst = (Instance *)c;
+    if (!inst || !n) return fmi3Error;
+    *n = N_STATES;
+    return fmi3OK;
+}
+#else
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *a, fmi3Boolean *b, fmi3Boolean *d,
                                     fmi3Boolean *e, fmi3Boolean *f, fmi3Float64 *g)
 { (void)a; (void)b; (void)d; (void)e; (void)f; (void)g; return not_provided(c, "fmi3UpdateDiscreteStates"); }
@@ -767,9 +939,4 @@ fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n)
 { (void)n; return not_provided(c, "fmi3GetNumberOfEventIndicators"); }
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n)
 { (void)n; return not_provided(c, "fmi3GetNumberOfContinuousStates"); }
-fmi3Status fmi3GetOutputDerivatives(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
-                                    const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues)
-{ (void)vr; (void)nvr; (void)orders; (void)values; (void)nValues;
-  return not_provided(c, "fmi3GetOutputDerivatives"); }
-fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clock, fmi3Float64 t)
-{ (void)clock; (void)t; return not_provided(c, "fmi3ActivateModelPartition"); }
+#endif

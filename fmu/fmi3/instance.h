@@ -5,7 +5,8 @@
  * they are fmi3Status, whose codes OK, Warning, Discard, Error, Fatal have the same
  * meaning. The variables are the FMI 2 FMU's scalars, held in the same typed arrays
  * (r, i, b, s); fmi3_layer.c maps the FMI 3 value references, unique across types
- * (fmi3_vr.h, generated), onto them: Float64 -> r, Int32 -> i, Boolean -> b.
+ * (fmi3_vr.h, generated), onto them: Float64 -> r, Int32 -> i, Boolean -> b. A model with
+ * continuous states (N_STATES > 0) also gets Model Exchange, as in the FMI 2.0 layer.
  */
 #ifndef INSTANCE_H
 #define INSTANCE_H
@@ -40,7 +41,9 @@ typedef struct {
     fmi3InstanceEnvironment environment;
     fmi3LogMessageCallback logger;
     int logging_on;
-    int stale;                              /* derivatives not evaluated since the last change */
+    int model_exchange;                     /* instantiated by fmi3InstantiateModelExchange */
+    int stale;                              /* derivatives (and, in ME, outputs) not evaluated
+                                               since the last change of time, states, inputs */
     const char *string_ptr[N_STRING + 1];   /* returned by fmi3GetString */
 } Instance;
 
@@ -50,7 +53,9 @@ enum {
     STATE_STEP_COMPLETE = 1 << 2,           /* FMI 3: step mode */
     STATE_TERMINATED = 1 << 3,
     STATE_ERROR = 1 << 4,
-    STATE_FATAL = 1 << 5
+    STATE_FATAL = 1 << 5,
+    STATE_EVENT_MODE = 1 << 6,              /* Model Exchange */
+    STATE_CONTINUOUS_TIME = 1 << 7          /* Model Exchange */
 };
 
 #define R(vr) (inst->d.r[(vr)])
@@ -66,8 +71,7 @@ fmi2Status model_do_step(Instance *inst, double t, double h);
 int model_check_state(Instance *inst);
 
 #if N_STATES > 0
-/* A model with continuous states (the FMI 2 FMU's Model Exchange); here the derivatives
- * are locals, evaluated when read. */
+/* A model with continuous states: Model Exchange (see fmu/fmi2/instance.h). */
 void model_get_states(const Instance *inst, double x[N_STATES]);
 void model_set_states(Instance *inst, const double x[N_STATES]);
 fmi2Status model_evaluate(Instance *inst, int outputs);
