@@ -52,6 +52,11 @@ class Slave:
                                  modelIdentifier=built.model.model_name, instanceName=name)
         self.fmu.instantiate()
         self.v3 = built.fmi_version == "3.0"
+        self.by_base: dict[str, list[int]] = {}
+        for s in built.model.scalars():
+            self.by_base.setdefault(s.base, []).append(self.vr[s.name])
+        self._get = self.fmu.getFloat64 if self.v3 else self.fmu.getReal
+        self._set = self.fmu.setFloat64 if self.v3 else self.fmu.setReal
 
     def set(self, values) -> None:
         for s, v in self.built.model.assignments(values):
@@ -64,8 +69,12 @@ class Slave:
                 self.fmu.setBoolean(vr, [v])
 
     def get(self, base: str) -> np.ndarray:
-        vrs = [self.vr[s.name] for s in self.built.model.scalars() if s.base == base]
-        return np.array((self.fmu.getFloat64 if self.v3 else self.fmu.getReal)(vrs))
+        return np.array(self._get(self.by_base[base]))
+
+    def set_real(self, values: dict[str, object]) -> None:
+        """Reals by base name, in the step loop: one call for all of them."""
+        vrs = [vr for base in values for vr in self.by_base[base]]
+        self._set(vrs, [float(x) for v in values.values() for x in np.ravel(v)])
 
     def initialize(self) -> None:
         if self.v3:
@@ -100,10 +109,10 @@ def closed_loop(plant_fmu, controller_fmu, steps: int) -> dict[str, np.ndarray]:
     record: dict[str, list] = {}
     for k in range(steps):
         t = k * H
-        ctrl.set({"q": plant.get("q"), "dq": plant.get("dq"), "q_ref": ref[k, :N],
-                  "dq_ref": ref[k, N:2 * N], "ddq_ref": ref[k, 2 * N:]})
+        ctrl.set_real({"q": plant.get("q"), "dq": plant.get("dq"), "q_ref": ref[k, :N],
+                       "dq_ref": ref[k, N:2 * N], "ddq_ref": ref[k, 2 * N:]})
         ctrl.step(t, H)
-        plant.set({"tau": ctrl.get("tau"), "F_contact": [0.0, 2.0 if k > 100 else 0.0, 0.0]})
+        plant.set_real({"tau": ctrl.get("tau"), "F_contact": [0.0, 2.0 if k > 100 else 0.0, 0.0]})
         plant.step(t, H)
         for who, inst in (("plant", plant), ("controller", ctrl)):
             for base in dict.fromkeys(outputs[who]):
