@@ -301,13 +301,26 @@ def cmd_run(args) -> int:
     laws = list(LAWS) if args.law == "all" else [args.law]
     status = 0
     rows = []
+    compare_dir = None
+    if len(laws) > 1 and not args.no_log:
+        # One comparison folder: a run folder per law inside, the table and the figure beside them.
+        from .cycle import new_run_dir
+        first = with_overrides(scenario, iterations=args.iterations, learning=args.learning,
+                               law=laws[0], out=args.out)
+        if first.logging.enabled:
+            try:
+                compare_dir = new_run_dir(first, None)
+            except OSError as e:
+                print(f"error: cannot create the comparison folder: {e}", file=sys.stderr)
+                return 1
     for law in laws:
         s = with_overrides(scenario, iterations=args.iterations, learning=args.learning, law=law,
                            out=args.out)
         how = {"scenario": str(Path(args.scenario).resolve()), "iterations": args.iterations,
                "learning": args.learning, "law": law, "epoch": args.epoch}
         code, row = _run_one(s, log=not args.no_log, label=law if len(laws) > 1 else None,
-                             epoch=args.epoch, how=how, started=started)
+                             epoch=args.epoch, how=how, started=started,
+                             run_dir=None if compare_dir is None else compare_dir / law)
         started = time.perf_counter()
         status = _graver(status, code)
         if row is not None:
@@ -317,6 +330,12 @@ def cmd_run(args) -> int:
     if len(rows) > 1:
         print()
         _print_table(rows[0][0], [r[1] for r in rows], title="comparison of laws")
+        if compare_dir is not None:
+            from .summary import plot_comparison, write_comparison_csv
+            write_comparison_csv(compare_dir / "comparison.csv", rows[0][0], [r[1] for r in rows])
+            plot_comparison(compare_dir / "comparison.png", [(r[1][0], r[2]) for r in rows],
+                            title=f"{scenario.name}: every law, last cycle")
+            print(f"comparison folder: {compare_dir} (comparison.csv, comparison.png, a run folder per law)")
     return status
 
 
@@ -354,8 +373,10 @@ def _cmd_resume(args) -> int:
 
 
 def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
-             how: dict | None = None, started: float | None = None, resume_dir: Path | None = None):
-    """Run one scenario; returns (exit code, (header, row) of its final figures).
+             how: dict | None = None, started: float | None = None, resume_dir: Path | None = None,
+             run_dir: Path | None = None):
+    """Run one scenario; returns (exit code, (header, row, last cycle's error series) of its
+    final figures). run_dir: the run folder to create (default: a new one under the log folder).
 
     Keeps only what the summary needs of each cycle (figures, flags, log name) and the
     tool paths of the first and the latest cycle, so memory stays flat in the cycles."""
@@ -390,10 +411,12 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
             print(f"error: cannot resume {resume_dir}: {e}", file=sys.stderr)
             run.free()
             return 2, None
-    run_dir = resume_dir
+    given_dir, run_dir = run_dir, resume_dir
     if run.log_enabled and run_dir is None:
         try:
-            run_dir = run.run_dir = new_run_dir(scenario, None)
+            if given_dir is not None:
+                given_dir.mkdir(parents=True, exist_ok=False)
+            run_dir = run.run_dir = given_dir if given_dir is not None else new_run_dir(scenario, None)
             (run_dir / RUN_FILE).write_text(json.dumps(how or {}, indent=2) + "\n")
         except OSError as e:
             print(f"error: cannot create the run folder: {e}", file=sys.stderr)
@@ -407,6 +430,10 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
           + (f", resumed after cycle {len(entries)}" if resume_dir is not None else ""), flush=True)
     for e in entries:
         _print_cycle(tag, e, n_cycles, joint_case, None)
+    run_log = _open_run_log(run, scenario, run_dir, len(entries) if resume_dir is not None else None)
+    series: dict[str, dict | None] = {"first": None, "last": None}   # error against time, summary.png
+    if run_log is not None and entries:
+        series["first"] = _series_from_run_log(run_log, 1, joint_case)
     code = 0
     stopped = None
     last_joint = None
@@ -420,11 +447,21 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
             entries.append(entry)
             if joint_case:
                 last_joint = _joint_row(run, result, "")
+            series["last"] = _error_series(run, result.record, joint_case)
+            if f.cycle == 1:
+                series["first"] = series["last"]
+            logging = result.seconds.get("logging", 0.0)
+            if run_log is not None:
+                t_log = time.perf_counter()
+                _add_to_run_log(run_log, run, scenario, entries, result.record)
+                run_log.write()
+                run.times.logging += time.perf_counter() - t_log
+                logging += time.perf_counter() - t_log
             error = result.error
             del result                                   # the record goes with it
             took = time.perf_counter() - cycle_started
             cycle_started = time.perf_counter()
-            _print_cycle(tag, entry, n_cycles, joint_case, took)
+            _print_cycle(tag, entry, n_cycles, joint_case, took, logging)
             current = f.cycle + 1
             if entry["flags"]:
                 code = _graver(code, EXIT_LOST_CONTROL)
@@ -434,7 +471,8 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
                 code = 1
     except RunStopped as e:
         print(f"{tag}error: {e}", file=sys.stderr)
-        _finish(run, entries, run_dir, scenario, status="stopped", stopped=str(e), started=started)
+        _finish(run, entries, run_dir, scenario, status="stopped", stopped=str(e), started=started,
+                series=series)
         run.free()
         return 1, None
     except KeyboardInterrupt:
@@ -443,7 +481,7 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
         resume = f" (cycle-runner --resume {run_dir} continues it)" if (done and run_dir) else ""
         print(f"\n{tag}interrupted during cycle {current}{where}{resume}", file=sys.stderr)
         _finish(run, entries, run_dir, scenario, status="interrupted",
-                stopped=f"interrupted at cycle {current}", started=started)
+                stopped=f"interrupted at cycle {current}", started=started, series=series)
         run.free()
         return 130, None
     except OSError as e:  # e.g. the disk filled up while a cycle's log was written
@@ -456,7 +494,7 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
     status = ("stopped" if code == 1 else "lost control" if lost else "completed")
     t_summary = time.perf_counter()
     _finish(run, entries, run_dir, scenario, status=status,
-            stopped=stopped if code == 1 else None, started=started)
+            stopped=stopped if code == 1 else None, started=started, series=series)
     run.free()
     t_summary = time.perf_counter() - t_summary
     if not entries:
@@ -475,23 +513,11 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
         else:
             header, row = ("law", "joint RMS rad"), (label or scenario.controller.law, f"{figs[-1].joint_rms:.4e}")
     else:
-        from .metrics import push_variation_floor
-        floor = push_variation_floor(run.pushes[:len(figs)], figs[0].tool_rms)
-        header = ("cycle", "push N", "tool RMS mm", "% of c1", "floor %", "tool max mm", "gap mm",
-                  "gap to ref mm", "joint RMS mrad", "enc@tool mm", "TV tau", "sat s")
-        table = [(str(f.cycle), f"{f.push:.2f}", f"{f.tool_rms * 1e3:.3f}",
-                  f"{100 * f.tool_rms / figs[0].tool_rms:.1f}", f"{100 * fl / figs[0].tool_rms:.1f}",
-                  f"{f.tool_max * 1e3:.3f}", f"{f.closure_gap * 1e3:.3f}",
-                  f"{f.closure_to_reference * 1e3:.3f}", f"{f.joint_rms * 1e3:.3f}",
-                  f"{f.encoder_error_at_tool * 1e3:.4f}", f"{f.torque_variation:.1f}",
-                  f"{f.saturation_time:.3f}")
-                 for f, fl in zip(figs, floor)]
-        if run.corners:  # time to converge after the slowest corner (encoder side, 10 um)
-            header = header + ("corner s",)
-            table = [row + (f"{f.corner_settling_max:.2f}",) for row, f in zip(table, figs)]
-        _print_table(header, table, title=f"{scenario.name}: figures per cycle (floor: what the "
-                                          "push's change from the previous cycle leaves, "
-                                          "as % of cycle 1)")
+        from .summary import cycle_table
+        header, table = cycle_table(figs, _floor(run, scenario, figs), corners=bool(run.corners))
+        note = (" (floor: what the push's change from the previous cycle leaves, as % of cycle 1)"
+                if "floor %" in header else "")
+        _print_table(header, table, title=f"{scenario.name}: figures per cycle{note}")
         last = figs[-1]
         row = (label or scenario.controller.law, f"{last.tool_rms * 1e3:.3f}", f"{last.closure_gap * 1e3:.3f}")
         header = ("law", "last tool RMS mm", "last gap mm")
@@ -503,7 +529,86 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
           f"summary {t_summary:.1f}, other {max(elapsed - parts, 0.0):.1f}")
     if run_dir:
         print(f"{tag}run folder: {run_dir}")
-    return code, (header, row)
+    return code, (header, row, series["last"])
+
+
+def _floor(run, scenario, figs):
+    """The push-variation floor per cycle (m), or None where it does not apply: no push, or no
+    learning between cycles (docs/learning.md#push-variation-floor)."""
+    if scenario.disturbances.contact is None or scenario.cycle.learning == "none" or not figs:
+        return None
+    import numpy as np
+    from .metrics import push_variation_floor
+    return push_variation_floor(np.array([f.push for f in figs]), figs[0].tool_rms)
+
+
+def _open_run_log(run, scenario, run_dir, resumed_after: int | None):
+    """The run's run.mcap writer (None without a run folder); a resumed run takes its
+    finished cycles back from the run.mcap there."""
+    if run_dir is None:
+        return None
+    from .run_log import RunLog
+    meta = {"run": {"scenario": scenario.name, "law": scenario.controller.law,
+                    "learning": scenario.cycle.learning, "iterations": str(scenario.cycle.iterations),
+                    "closed": str(run.closed).lower(), "log_time_origin_ns": str(run.log_time_origin_ns)}}
+    log = RunLog(Path(run_dir), run.log_time_origin_ns, run.closed, run.ndof, meta)
+    if resumed_after:
+        log.resume(resumed_after)
+    return log
+
+
+def _add_to_run_log(run_log, run, scenario, entries, record) -> None:
+    """The latest finished cycle's series and figures into run.mcap's kept messages."""
+    from .run_log import figures_message
+    figs = [e["figures"] for e in entries]
+    f = figs[-1]
+    floor = _floor(run, scenario, figs)
+    run_log.add_cycle(record, f.cycle, figures_message(
+        run.log_time_origin_ns, f.cycle, f.tool_rms, f.tool_max, figs[0].tool_rms,
+        f.closure_gap if run.closed else None, f.push, None if floor is None else float(floor[-1]),
+        f.joint_rms, f.saturation_time))
+
+
+def _error_series(run, rec, joint_case: bool) -> dict:
+    """One cycle's error against time for the summary figures: t (s), error (m at the tool, or
+    rad, the joint error's norm against the scenario's reference, for a joint-space task),
+    saturated and pushed (bool per row)."""
+    import numpy as np
+    k = max(rec.rows - 1, 0)
+    if joint_case:
+        err = np.linalg.norm(rec.q[:k] - run.predeflected.q[:k], axis=1)
+    else:
+        err = np.linalg.norm(rec.tool[:k] - rec.tool_ref[:k], axis=1)
+    return {"t": rec.t[:k].copy(), "error": err, "unit": "rad" if joint_case else "m",
+            "saturated": rec.saturated[:k].any(axis=1), "pushed": np.linalg.norm(rec.F_contact[:k], axis=1) > 1e-3}
+
+
+def _series_from_run_log(run_log, cycle: int, joint_case: bool) -> dict | None:
+    """A resumed run's first-cycle error series, back from run.mcap (its SERIES_RATE_HZ
+    samples; saturation not kept there)."""
+    import json
+    import numpy as np
+    t, err, pushed = [], [], []
+    got = [c for c in run_log.cycles if c.cycle == cycle]
+    if not got:
+        return None
+    prefix = f"/cycle_{cycle:02d}/"
+    force = {}
+    for lt, topic, data in got[0].messages:
+        m = json.loads(data)
+        if topic == prefix + "contact/force":
+            force[lt] = m.get("norm", 0.0)
+        if topic == prefix + ("joint/error" if joint_case else "tool/error"):
+            t.append((lt - run_log.origin_ns) / 1e9)
+            if joint_case:
+                err.append(float(np.linalg.norm(list(m["error_mrad"].values()))) / 1e3)
+            else:
+                err.append(m.get("norm_mm", np.nan) / 1e3)
+    for lt in sorted(force):
+        pushed.append(force[lt] > 1e-3)
+    n = min(len(t), len(pushed))
+    return {"t": np.array(t[:n]), "error": np.array(err[:n]), "unit": "rad" if joint_case else "m",
+            "saturated": None, "pushed": np.array(pushed[:n], bool)}
 
 
 def _figures_from_dict(cls, d: dict):
@@ -512,10 +617,13 @@ def _figures_from_dict(cls, d: dict):
     return cls(**d)
 
 
-def _print_cycle(tag: str, entry: dict, n_cycles: int, joint_case: bool, took: float | None) -> None:
-    """The per-cycle progress line: error, saturation, what went wrong."""
+def _print_cycle(tag: str, entry: dict, n_cycles: int, joint_case: bool, took: float | None,
+                 logging: float = 0.0) -> None:
+    """The per-cycle progress line: error, saturation, what went wrong, and the cycle's wall
+    time without its logging (co-simulation, learning), then the logging's."""
     f = entry["figures"]
-    took_s = f", {took:5.1f} s" if took is not None else ", done before"
+    took_s = (f", {max(took - logging, 0.0):5.1f} s + {logging:.1f} s logging" if took is not None
+              else ", done before")
     if joint_case:
         line = (f"{tag}cycle {f.cycle}/{n_cycles}: joint RMS {f.joint_rms:.3e} rad, "
                 f"sat {f.saturation_time:.3f} s{took_s}")
@@ -539,14 +647,14 @@ def _joint_row(run, result, law: str):
     jf = joint_figures(rec.t[:k], rec.q[:k], run.predeflected.q[:k], rec.tau[:k], rec.saturated[:k],
                        run.step)
     header = ("law", "RMS e rad", "max e rad", "t(|e|<1e-3) s", "TV tau N m", "sat s",
-              "RMS e t>5s", "TV tau/s t>5s")
+              "RMS e t>5s rad", "TV tau t>5s N m/s")
     return header, (law, f"{jf.rms_error:.4e}", f"{jf.max_error:.4e}", f"{jf.settling_time:.3f}",
                     f"{jf.torque_variation:.1f}", f"{jf.saturation_time:.3f}",
                     f"{jf.steady_rms_error:.3e}", f"{jf.steady_torque_variation:.2f}")
 
 
 def _finish(run, entries, run_dir, scenario, status: str, stopped: str | None,
-            started: float) -> None:
+            started: float, series: dict | None = None) -> None:
     """Write the run summary for the cycles that finished: summary.json/.csv/.png (the
     same bytes for the same input: no wall times, log names relative to the run folder)
     and timings.json (the wall times, which differ from run to run)."""
@@ -559,7 +667,6 @@ def _finish(run, entries, run_dir, scenario, status: str, stopped: str | None,
     tmp.replace(run_dir / "timings.json")
     if not entries:
         return
-    from .metrics import push_variation_floor
     from .summary import plot_summary, write_summary
     figures = [e["figures"] for e in entries]
     k = len(entries)
@@ -568,17 +675,20 @@ def _finish(run, entries, run_dir, scenario, status: str, stopped: str | None,
              "status": status, "stopped": stopped,
              "lost_control": [e["figures"].cycle for e in entries if e["flags"]],
              "logs": [e["log"] for e in entries]}
-    floor = push_variation_floor(run.pushes[:k], figures[0].tool_rms)
-    extra["push_variation_floor"] = floor.tolist()
+    floor = _floor(run, scenario, figures)
+    # null where it does not apply (no push, or no learning between cycles)
+    extra["push_variation_floor"] = None if floor is None else floor.tolist()
     write_summary(run_dir, scenario.name, figures, extra,
                   cycle_extra=[{"flags": e["flags"], "kept_previous": e["kept_previous"]} for e in entries])
     first = run.first_tool if run.first_tool is not None else run.last_tool
     if first is None:
         return
     note = "" if status == "completed" else f" -- {status}: {stopped}" if stopped else f" -- {status}"
+    series = series or {}
     plot_summary(run_dir / "summary.png", figures, run.reference.x, first, run.last_tool,
                  f"{scenario.name}: law {scenario.controller.law}, learning {scenario.cycle.learning}{note}",
-                 floor if scenario.disturbances.contact is not None else None)
+                 floor, first_series=series.get("first"), last_series=series.get("last"),
+                 corners=[(a * run.step, b * run.step) for a, b in run.corners], closed=run.closed)
 
 
 def _print_table(header, rows, title: str = "") -> None:

@@ -68,7 +68,7 @@ JOINT_FIELDS = (
     ("position", "q"), ("velocity", "dq"), ("effort", "tau_applied"),
     ("link_position", "q_link"), ("link_velocity", "dq_link"),
     ("reference", "q_ref"), ("reference_velocity", "dq_ref"), ("reference_acceleration", "ddq_ref"),
-    ("error", "q-q_ref"),
+    ("error", "q-q_ref"), ("error_mrad", "1e3*(q-q_ref)"),
 )
 CONTROLLER_FIELDS = (
     ("sigma", "sigma"), ("adaptive_gain", "adaptive_gain"), ("fuzzy", "fuzzy"),
@@ -113,7 +113,7 @@ PROJECT_SCHEMAS: dict[str, dict] = {
         "cycle_runner.JointStates",
         "Joint states of the arm. position/velocity: motor side (encoders), rad, rad/s; "
         "effort: applied (saturated) torque, N m; link_*: link side; reference*: the controller's "
-        "reference (motor side); error = position - reference. energy: plant total energy, J. "
+        "reference (motor side); error = position - reference, error_mrad the same in mrad. energy: plant total energy, J. "
         "A number is left out where the simulation produced NaN/inf.",
         {"timestamp": _TIME, "energy": _NUM, "joints": _joint_list([k for k, _ in JOINT_FIELDS])}),
     "cycle_runner.ToolError": _obj(
@@ -338,7 +338,9 @@ def encode_joint_states(c: CycleFrame) -> ColumnMessages:
     joint = '{"name":"%s",' + ",".join('"%s":%%%%s' % k for k, _ in JOINT_FIELDS) + "}"
     tmpl = "{" + _STAMP + ',"energy":%s,"joints":[' + ",".join(joint % nm for nm in c.joint_names) + "]}"
     cols = _stamp_columns(c, rows) + [rec.energy[rows]]
-    values = {attr: (rec.q - rec.q_ref if attr == "q-q_ref" else getattr(rec, attr))[rows] for _, attr in JOINT_FIELDS}
+    derived = {"q-q_ref": lambda: rec.q[rows] - rec.q_ref[rows],
+               "1e3*(q-q_ref)": lambda: 1e3 * (rec.q[rows] - rec.q_ref[rows])}
+    values = {attr: derived[attr]() if attr in derived else getattr(rec, attr)[rows] for _, attr in JOINT_FIELDS}
     for j in range(c.ndof):
         cols.extend(values[attr][:, j] for _, attr in JOINT_FIELDS)
     return ColumnMessages(c.log_times[rows], Columns(tmpl, cols))

@@ -41,7 +41,7 @@ def logged_run(tmp_path_factory):
 def test_run_writes_one_mcap_per_cycle_and_a_summary(logged_run):
     names = sorted(p.name for p in logged_run.iterdir())
     assert names == ["cycle-01.mcap", "cycle-01.state.npz", "cycle-02.mcap", "cycle-02.state.npz",
-                     "cycle-03.mcap", "cycle-03.state.npz", "run.json", "summary.csv",
+                     "cycle-03.mcap", "cycle-03.state.npz", "run.json", "run.mcap", "summary.csv",
                      "summary.json", "summary.png", "timings.json"]
     summary = json.loads((logged_run / "summary.json").read_text())
     assert [c["cycle"] for c in summary["cycles"]] == [1, 2, 3]
@@ -51,7 +51,7 @@ def test_run_writes_one_mcap_per_cycle_and_a_summary(logged_run):
     assert 2e-3 <= first["closure_gap"] <= 3e-3
     assert summary["cycles"][2]["tool_rms"] < 0.3 * first["tool_rms"]
     csv_lines = (logged_run / "summary.csv").read_text().strip().splitlines()
-    assert len(csv_lines) == 4 and csv_lines[0].startswith("cycle,tool_rms,")
+    assert len(csv_lines) == 4 and csv_lines[0].startswith("cycle,tool_rms_mm,")
     assert (logged_run / "summary.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

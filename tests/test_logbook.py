@@ -482,10 +482,10 @@ def test_layout_structure_and_paths(logged):
             # the 3D panel shows every scene and pose topic
             assert sorted(t for t, v in cfg["topics"].items() if v["visible"]) == sorted(
                 t.name for t in TOPIC_TABLE if t.schema in ("foxglove.SceneUpdate", "foxglove.PoseInFrame"))
-        elif kind == "RawMessages":
-            assert cfg["topicPath"] == "/log"
-    assert kinds == {"3D": 1, "Plot": 5, "RawMessages": 1}
-    assert n_paths == 24
+        elif kind == "RosOut":     # the Log panel
+            assert cfg["topicToRender"] == "/log"
+    assert kinds == {"3D": 1, "Plot": 5, "RosOut": 1}
+    assert n_paths == 20
     # every panel id in configById appears once in the layout tree
     ids = re.findall(r'"([A-Za-z0-9]+![a-z0-9]+)"', json.dumps(layout["layout"]))
     assert sorted(ids) == sorted(layout["configById"])
@@ -513,8 +513,8 @@ def test_every_topic_the_layout_uses_is_in_the_topic_table():
     for pid, cfg in layout["configById"].items():
         used.update(p["value"].partition(".")[0] for p in cfg.get("paths", []))
         used.update(cfg.get("topics", {}))
-        if "topicPath" in cfg:
-            used.add(cfg["topicPath"])
+        if "topicToRender" in cfg:
+            used.add(cfg["topicToRender"])
     assert used and used <= set(TOPICS), sorted(used - set(TOPICS))
 
 
