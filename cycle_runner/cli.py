@@ -688,7 +688,8 @@ def _finish(run, entries, run_dir, scenario, status: str, stopped: str | None,
     plot_summary(run_dir / "summary.png", figures, run.reference.x, first, run.last_tool,
                  f"{scenario.name}: law {scenario.controller.law}, learning {scenario.cycle.learning}{note}",
                  floor, first_series=series.get("first"), last_series=series.get("last"),
-                 corners=[(a * run.step, b * run.step) for a, b in run.corners], closed=run.closed)
+                 corners=[(a * run.step, b * run.step) for a, b in run.corners], closed=run.closed,
+                 gravity=run.nominal.gravity)
 
 
 def _print_table(header, rows, title: str = "") -> None:

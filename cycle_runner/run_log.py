@@ -133,41 +133,71 @@ class CycleSeries:
     messages: list[tuple[int, str, bytes]]
 
 
+def _texts(a: np.ndarray) -> list[str]:
+    """"%.9g" text of every value of a (row-major)."""
+    return list(map("%.9g".__mod__, np.ascontiguousarray(a, np.float64).ravel().tolist()))
+
+
 def encode_cycle_series(rec: CycleRecord, cycle: int, origin_ns: int, closed: bool,
                         rate_hz: float = SERIES_RATE_HZ) -> CycleSeries:
     """One cycle's series messages from its finished record (rows [:rec.rows]).
 
-    Times: origin_ns + (t_k - t_0), as in the cycle's own file. Units: mm, N, mrad."""
+    Times: origin_ns + (t_k - t_0), as in the cycle's own file. Units: mm, N, mrad. A value
+    that is not finite is left out of its message (Foxglove's JSON has no NaN)."""
     n = rec.rows
     rows = series_rows(rec.t[:n], rate_hz)
-    times = origin_ns + np.rint((rec.t[rows] - rec.t[0]) * 1e9).astype(np.int64) if n else rows
+    times = (origin_ns + np.rint((rec.t[rows] - rec.t[0]) * 1e9).astype(np.int64)).tolist() if n else []
     tool, ref = rec.tool[rows], rec.tool_ref[rows]
     err_mm = (tool - ref) * 1e3
-    norm_mm = np.linalg.norm(err_mm, axis=1)
     force = rec.F_contact[rows]
     f_hat = getattr(rec, "F_hat", None)
-    f_hat = None if f_hat is None else np.asarray(f_hat)[rows]
-    e_mrad = (rec.q[rows] - rec.q_ref[rows]) * 1e3
+    f_hat = None if f_hat is None else np.asarray(f_hat, np.float64)[rows]
     names = [f"j{j + 1}" for j in range(rec.ndof)]
-    if closed and n:
-        to_start = np.linalg.norm(tool - rec.tool[0], axis=1) * 1e3
-        to_ref_start = np.linalg.norm(tool - rec.tool_ref[0], axis=1) * 1e3
+    # (template, value columns) per topic, in cycle_topics order
+    xyz = '{"x":%s,"y":%s,"z":%s}'
+    parts = [('{"norm_mm":%s,"error_mm":' + xyz + "}",
+              np.column_stack([np.linalg.norm(err_mm, axis=1), err_mm]), ["norm_mm", "x", "y", "z"])]
+    if closed:
+        start = rec.tool[0] if n else np.zeros(3)
+        ref_start = rec.tool_ref[0] if n else np.zeros(3)
+        parts.append(('{"to_start_mm":%s,"to_reference_start_mm":%s}',
+                      np.column_stack([np.linalg.norm(tool - start, axis=1) * 1e3,
+                                       np.linalg.norm(tool - ref_start, axis=1) * 1e3]), None))
+    contact = '{"force":' + xyz + ',"norm":%s'
+    cols = [force, np.linalg.norm(force, axis=1)[:, None]]
+    if f_hat is not None:
+        contact += ',"F_hat":' + xyz + ',"F_hat_norm":%s'
+        cols += [f_hat, np.linalg.norm(f_hat, axis=1)[:, None]]
+    parts.append((contact + "}", np.column_stack(cols), None))
+    parts.append(('{"error_mrad":{' + ",".join(f'"{nm}":%s' for nm in names) + "}}",
+                  (rec.q[rows] - rec.q_ref[rows]) * 1e3, None))
     topics = [t for t, _ in cycle_topics(cycle, closed)]
+    stamps = ['{"timestamp":{"sec":%d,"nsec":%d},' % divmod(lt, 1_000_000_000) for lt in times]
+    per_topic = []
+    for tmpl, values, _ in parts:
+        k = values.shape[1] if values.ndim == 2 else 1
+        if np.isfinite(values).all():
+            flat = _texts(values)
+            body = tmpl[1:]
+            texts = [body % tuple(flat[i * k:(i + 1) * k]) for i in range(len(times))]
+        else:   # the rare slow path: leave the non-finite numbers out, key by key
+            texts = [_sparse(tmpl, values[i])[1:] for i in range(len(times))]
+        per_topic.append(texts)
     out: list[tuple[int, str, bytes]] = []
-    for i, lt in enumerate(times.tolist()):
-        stamp = '"timestamp":{"sec":%d,"nsec":%d}' % divmod(lt, 1_000_000_000)
-        body = [_obj([("norm_mm", _num(norm_mm[i])), ("error_mm", _xyz(err_mm[i]))])]
-        if closed:
-            body.append(_obj([("to_start_mm", _num(to_start[i])),
-                              ("to_reference_start_mm", _num(to_ref_start[i]))]))
-        contact = [("force", _xyz(force[i])), ("norm", _num(float(np.linalg.norm(force[i]))))]
-        if f_hat is not None:
-            contact += [("F_hat", _xyz(f_hat[i])), ("F_hat_norm", _num(float(np.linalg.norm(f_hat[i]))))]
-        body.append(_obj(contact))
-        body.append(_obj([("error_mrad", _obj(zip(names, map(_num, e_mrad[i]))))]))
-        for topic, b in zip(topics, body):
-            out.append((lt, topic, ("{" + stamp + ("," + b[1:] if len(b) > 2 else "}")).encode()))
+    for i, lt in enumerate(times):
+        for topic, texts in zip(topics, per_topic):
+            body = texts[i]
+            out.append((lt, topic, (stamps[i] + body if body != "}" else stamps[i][:-1] + "}").encode()))
     return CycleSeries(cycle, out)
+
+
+def _sparse(tmpl: str, values: np.ndarray) -> str:
+    """tmpl % values with each non-finite value's key left out (keys before each %s)."""
+    import re
+    text = tmpl % tuple("\x00" if not np.isfinite(v) else "%.9g" % v for v in values)
+    text = re.sub(r'"[A-Za-z_0-9]+":\x00,?', "", text)
+    text = re.sub(r'"[A-Za-z_]+":\{\}', "", text).replace(",}", "}").replace("{,", "{").replace(",,", ",")
+    return text
 
 
 def figures_message(origin_ns: int, cycle: int, tool_rms: float, tool_max: float, first_tool_rms: float,
@@ -202,6 +232,7 @@ class RunLog:
     rate_hz: float = SERIES_RATE_HZ
     cycles: list[CycleSeries] = field(default_factory=list)
     figures: list[tuple[int, str, bytes]] = field(default_factory=list)
+    _records: dict = field(default_factory=dict, repr=False)
 
     @property
     def path(self) -> Path:
@@ -221,32 +252,60 @@ class RunLog:
         return out
 
     def write(self) -> Path:
-        """Write run.mcap (to .part, then renamed) from every kept cycle."""
-        from mcap.writer import CompressionType, Writer
+        """Write run.mcap (to .part, then renamed) from every kept cycle.
+
+        Channel ids follow from the cycle numbers (1 the figures, then each cycle's topics in
+        order), so a cycle's Message records are built once, when it is added, and each
+        rewrite only merges them by time and compresses the chunks."""
+        from .mcap_file import McapWriter
         path = self.path
         tmp = path.with_name(path.name + ".part")
-        order = {t: i for i, (t, _) in enumerate(self.topics())}
-        msgs = sorted((m for c in self.cycles for m in c.messages), key=lambda m: (m[0], order[m[1]]))
-        msgs = list(_merge_by_time(self.figures, msgs))
+        topics = self.topics()
+        ids = {t: i + 1 for i, (t, _) in enumerate(topics)}
+        records: list[bytes] = []
+        times, cids = [], []
+        for msgs in [self.figures] + [c.messages for c in self.cycles]:
+            recs, lt, ch = self._records_of(msgs, ids)
+            records.extend(recs)
+            times.append(lt)
+            cids.append(ch)
+        times = np.concatenate(times) if times else np.zeros(0, np.int64)
+        cids = np.concatenate(cids) if cids else np.zeros(0, np.int64)
+        live = {id(self.figures)} | {id(c.messages) for c in self.cycles}
+        self._records = {k: v for k, v in self._records.items() if k in live}
+        order = np.lexsort((cids, times))              # by log time, then channel
+        records = [records[i] for i in order.tolist()]
+        sizes = np.fromiter(map(len, records), np.int64, len(records))
+        offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64) if len(records) else sizes
         with open(tmp, "wb") as f:
-            w = Writer(f, compression=CompressionType.ZSTD)
+            w = McapWriter(f)
             w.start(profile="", library=LIBRARY)
-            schema_ids: dict[str, int] = {}
-            channel_ids: dict[str, int] = {}
-            for topic, schema in self.topics():
-                if schema not in schema_ids:
-                    data = joint_error_schema(self.ndof) if schema == "cycle_runner.RunJointError" else SCHEMAS[schema]
-                    schema_ids[schema] = w.register_schema(schema, "jsonschema", data)
-                channel_ids[topic] = w.register_channel(topic, "json", schema_ids[schema])
-            for lt, topic, data in msgs:
-                w.add_message(channel_ids[topic], lt, data, lt)
+            schema_ids = {}
+            for name in (*SCHEMAS, "cycle_runner.RunJointError"):
+                data = joint_error_schema(self.ndof) if name == "cycle_runner.RunJointError" else SCHEMAS[name]
+                schema_ids[name] = w.register_schema(name, "jsonschema", data)
+            for topic, schema in topics:
+                w.register_channel(topic, "json", schema_ids[schema])
             for name, data in self.metadata.items():
                 w.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+            w.add_records(b"".join(records), offsets, cids[order], times[order])
             w.finish()
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
         return path
+
+    def _records_of(self, msgs: list, ids: dict) -> tuple[list[bytes], np.ndarray, np.ndarray]:
+        """The Message records of msgs with their log times and channel ids: built once for a
+        cycle's list (which does not change once added) while its channel ids stay the same."""
+        from .mcap_file import message_record
+        channels = np.array([ids[m[1]] for m in msgs], np.int64)
+        got = self._records.get(id(msgs))
+        if got is None or got[0] is not msgs or not np.array_equal(got[3], channels):
+            recs = [message_record(int(c), lt, data) for (lt, _, data), c in zip(msgs, channels.tolist())]
+            got = (msgs, recs, np.array([m[0] for m in msgs], np.int64), channels)
+            self._records[id(msgs)] = got
+        return got[1], got[2], got[3]
 
     def resume(self, done: int) -> int:
         """Take cycles 1..done back from an existing run.mcap (a resumed run); returns how many

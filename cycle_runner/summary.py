@@ -109,17 +109,19 @@ def _jsonable(x):
 
 
 
-# The base-frame plane a path lies in, by the two axes it spans most: its view's name.
-_VIEWS = {(0, 1): ("top view", "x", "y"), (0, 2): ("side view", "x", "z"), (1, 2): ("front view", "y", "z")}
-
-
-def path_view(points: np.ndarray) -> tuple[tuple[int, int], str]:
-    """((axis a, axis b), name) of the view of a path (M, 3) m: the two base axes along which
-    it extends most, e.g. ((0, 2), "side view (x-z)") for an arm moving in a vertical plane."""
+def path_view(points: np.ndarray, gravity=(0.0, 0.0, -9.81)) -> tuple[tuple[int, int], str]:
+    """((horizontal axis, vertical axis), name) of the view of a path (M, 3) m: the two base
+    axes along which it extends most, named for the arm's plane: a "top view" when the plane
+    is horizontal (gravity across it), else a "side view" with the up axis drawn upwards,
+    e.g. ((0, 1), "side view (x-y)") for the 2-link arm moving in the vertical x-y plane."""
     extent = np.ptp(np.asarray(points, float), axis=0) if len(points) else np.ones(3)
     a, b = sorted(np.argsort(-extent, kind="stable")[:2].tolist())
-    name, u, v = _VIEWS[(a, b)]
-    return (a, b), f"{name} ({u}-{v})"
+    up = int(np.argmax(np.abs(np.asarray(gravity, float))))
+    names = "xyz"
+    if up in (a, b):
+        a, b = (b, a) if up == a else (a, b)
+        return (a, b), f"side view ({names[a]}-{names[b]})"
+    return (a, b), f"top view ({names[a]}-{names[b]})"
 
 
 def _spans(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
@@ -169,7 +171,7 @@ def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndar
                  first_path: np.ndarray, last_path: np.ndarray, title: str,
                  floor: np.ndarray | None = None, first_series: dict | None = None,
                  last_series: dict | None = None, corners: Sequence[tuple[float, float]] = (),
-                 closed: bool = True) -> Path:
+                 closed: bool = True, gravity=(0.0, 0.0, -9.81)) -> Path:
     """summary.png: the error against time of the first and last cycle (top); below, the tool
     RMS error per cycle (with the push-variation floor where it applies) and the closure gap
     per cycle (closed curves), both only for runs of several cycles, and the traced tool path
@@ -215,7 +217,7 @@ def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndar
             ax.set_yscale("log")
             ax.set_title("closure gap per cycle (T: the curve's end)")
         else:
-            (a, b), view = path_view(reference)
+            (a, b), view = path_view(reference, gravity)
             names = "xyz"
             ax.plot(reference[:, a] * 1e3, reference[:, b] * 1e3, "-", color="tab:green", lw=6,
                     alpha=0.35, solid_capstyle="round", label="reference", zorder=1)
@@ -237,8 +239,11 @@ def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndar
         ax.legend(fontsize=8)
     if not several:
         f = figures[0]
-        title += (f" -- one cycle: tool RMS {f.tool_rms * 1e3:.3f} mm"
-                  + (f", closure gap {f.closure_gap * 1e3:.3f} mm" if closed else ""))
+        if first_series is not None and first_series["unit"] == "rad":
+            title += f" -- one cycle: joint RMS {f.joint_rms:.3e} rad"
+        else:
+            title += (f" -- one cycle: tool RMS {f.tool_rms * 1e3:.3f} mm"
+                      + (f", closure gap {f.closure_gap * 1e3:.3f} mm" if closed else ""))
     fig.suptitle(title)
     fig.tight_layout()
     return _save(fig, path)

@@ -1,9 +1,12 @@
-"""A real cycle log plus the shipped layout, opened in Foxglove Studio 1.48 (the prebuilt web
-bundle of npm @foxglove/studio-base 1.48.0) in headless Chromium through the remote-file data
-source (tests/foxglove/render_check.mjs, served with HTTP Range support).
+"""Real logs plus the shipped layouts, opened in Foxglove Studio 1.48 (the prebuilt web bundle of
+npm @foxglove/studio-base 1.48.0) in headless Chromium through the remote-file data source
+(tests/foxglove/render_check.mjs, served with HTTP Range support; one browser for every load):
+cycle-01.mcap of the default ten-cycle run with layouts/cycle-runner.foxglove-layout.json, and
+the run's run.mcap with layouts/learning.foxglove-layout.json.
 
 Needs /usr/bin/chromium (or $CHROMIUM) and `npm ci --prefix tests/foxglove`. Outside CI the
-test skips, saying so, when either is missing; with CI set it fails instead.
+test skips, saying so, when either is missing; with CI set it fails instead. With
+UPDATE_DOCS_IMAGES=1 the screenshots the README shows are written to docs/images/.
 """
 from __future__ import annotations
 
@@ -19,12 +22,17 @@ import pytest
 from mcap.reader import make_reader
 
 from cycle_runner.logbook import TOPICS
+from cycle_runner.mcap_file import read_topic_counts
 
 ROOT = Path(__file__).resolve().parents[1]
 HARNESS = ROOT / "tests" / "foxglove"
 LAYOUT = ROOT / "layouts" / "cycle-runner.foxglove-layout.json"
+LEARNING = ROOT / "layouts" / "learning.foxglove-layout.json"
+DOCS_IMAGES = ROOT / "docs" / "images"
 CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
-OFFSETS_S = (2, 6)   # seconds into the cycle: before and during the push
+OFFSETS_S = (2, 6)      # seconds into cycle 1: before and during the push
+LEARNING_AT_S = 6       # the learning view, during the push
+CYCLES = 10
 
 
 def _rfc3339(ns: int) -> str:
@@ -44,6 +52,11 @@ def _missing() -> list[str]:
     return out
 
 
+def _start_ns(path: Path) -> int:
+    with open(path, "rb") as f:
+        return make_reader(f).get_summary().statistics.message_start_time
+
+
 @pytest.fixture(scope="module")
 def view(tmp_path_factory):
     missing = _missing()
@@ -53,27 +66,41 @@ def view(tmp_path_factory):
             pytest.fail(msg)
         pytest.skip(msg)
     tmp = tmp_path_factory.mktemp("foxglove")
+    # The default run: ten cycles, stiffness model then ILC.
     subprocess.run([sys.executable, "-m", "cycle_runner.cli", str(ROOT / "scenarios" / "closed_curve.yaml"),
-                    "--iterations", "1", "--learning", "none", "--out", str(tmp / "logs")],
-                   check=True, cwd=ROOT, capture_output=True, timeout=300)
-    mcap = next((tmp / "logs").rglob("cycle-01.mcap"))
-    with open(mcap, "rb") as f:
-        start_ns = make_reader(f).get_summary().statistics.message_start_time
+                    "--out", str(tmp / "logs")], check=True, cwd=ROOT, capture_output=True, timeout=600)
+    cycle = next((tmp / "logs").rglob("cycle-01.mcap"))
+    run = cycle.with_name("run.mcap")
+    start = _start_ns(cycle)
+    jobs = [{"name": "cycle", "mcap": str(cycle), "layout": str(LAYOUT), "first_topic": "/tf",
+             "log_contains": "cycle 1 start",
+             "times": [_rfc3339(start + k * 1_000_000_000) for k in OFFSETS_S]},
+            {"name": "learning", "mcap": str(run), "layout": str(LEARNING), "first_topic": "/run/figures",
+             "times": [_rfc3339(_start_ns(run) + LEARNING_AT_S * 1_000_000_000)]}]
     shots = tmp / "shots"
     shots.mkdir()
-    proc = subprocess.run(["node", str(HARNESS / "render_check.mjs"), str(mcap), str(LAYOUT), str(shots),
-                           *(_rfc3339(start_ns + k * 1_000_000_000) for k in OFFSETS_S)],
-                          cwd=HARNESS, capture_output=True, text=True, timeout=600,
+    (tmp / "jobs.json").write_text(json.dumps(jobs))
+    proc = subprocess.run(["node", str(HARNESS / "render_check.mjs"), str(tmp / "jobs.json"), str(shots)],
+                          cwd=HARNESS, capture_output=True, text=True, timeout=900,
                           env={**os.environ, "CHROMIUM": CHROMIUM})
     assert proc.returncode == 0, f"render_check.mjs failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     result = json.loads((shots / "result.json").read_text())
     print(f"Foxglove screenshots in {shots}")
-    return result, json.loads(LAYOUT.read_text())
+    if os.environ.get("UPDATE_DOCS_IMAGES"):
+        DOCS_IMAGES.mkdir(exist_ok=True)
+        shutil.copy(shots / "learning-0.png", DOCS_IMAGES / "learning-view.png")
+        shutil.copy(shots / "cycle-1.png", DOCS_IMAGES / "cycle-view-6s.png")
+    return result, read_topic_counts(run)
 
 
-def test_app_opens_the_log_without_problems(view):
-    result, _ = view
+def _plots(layout_path: Path) -> dict:
+    return {k: v for k, v in json.loads(layout_path.read_text())["configById"].items() if k.startswith("Plot!")}
+
+
+def test_app_opens_the_logs_without_problems(view):
+    result, run_topics = view
     assert result["ranged_mcap_requests"] > 0          # the remote-file source read by ranges
+    assert len(result["loads"]) == len(OFFSETS_S) + 1
     for load in result["loads"]:
         assert load["boot"]["stage"] == "rendered"
         assert load["page_errors"] == []
@@ -81,31 +108,67 @@ def test_app_opens_the_log_without_problems(view):
         assert load["no_problems_text"] == 1 and load["problems_tab"] == "Problems"   # no count badge
         assert load["snackbars"] == []
         assert load["crashed_panels"] == 0
+    for load in result["jobs"]["cycle"]:
         assert load["topics"] == TOPICS
+        # the Log panel shows /log's events up to the playback time (the end comes at 10 s)
+        assert "cycle 1 start: 10001 steps planned" in load["log_text"]
+    (learning,) = result["jobs"]["learning"]
+    assert sorted(learning["topics"]) == sorted(run_topics)
 
 
-def test_every_plot_path_has_the_whole_cycle(view):
-    result, layout = view
-    plots = {k: v for k, v in layout["configById"].items() if k.startswith("Plot!")}
+def test_every_plot_path_of_the_cycle_layout_has_the_whole_cycle(view):
+    result, _ = view
+    plots = _plots(LAYOUT)
     assert len(plots) == 5
-    for load in result["loads"]:
+    for load in result["jobs"]["cycle"][:1]:    # the plots are read at the first time only
         for pid, cfg in plots.items():
             got = load["plots"][pid]
             labels = [p["label"] for p in cfg["paths"]]
             assert got["legend"] == labels, pid
             assert sorted(got["series"]) == sorted(labels), pid
             for label, s in got["series"].items():
-                # 10 s at 1 kHz, one point per message, every one a number
+                # 10 s at 1 kHz, one point per message, every one a number, x = time into the cycle
                 assert s["count"] == s["finite"] == 10001, (pid, label, s)
-        force = load["plots"]["Plot!crforce"]["series"]["|F|"]
+                assert s["xmin"] == 0 and s["xmax"] == 10, (pid, label, s)
+        force = load["plots"]["Plot!crforce"]["series"]["|F| N"]
         assert force["min"] == 0 and 15 < force["max"] < 30          # the scenario's ~20 N push
-        gain = load["plots"]["Plot!crgain"]["series"]["j1"]
+        gain = load["plots"]["Plot!crgain"]["series"]["j1 1/s^3"]
         assert gain["max"] > gain["min"] > 0
+        # the fixed y-ranges hold cycle 1's values (nothing clipped)
+        for pid in ("Plot!crtool", "Plot!crforce", "Plot!crjerr"):
+            lo, hi = plots[pid]["minYValue"], plots[pid]["maxYValue"]
+            for s in load["plots"][pid]["series"].values():
+                assert lo <= s["min"] and s["max"] <= hi, (pid, s)
+
+
+def test_the_learning_view_overlays_ten_cycles_and_the_rms_falls(view):
+    result, _ = view
+    (load,) = result["jobs"]["learning"]
+    err = load["plots"]["Plot!lrerr"]
+    labels = [f"cycle {k}" for k in range(1, CYCLES + 1)]
+    assert err["legend"] == labels
+    assert sorted(err["series"]) == sorted(labels)                   # ten series in one plot
+    peaks = [err["series"][label]["max"] for label in labels]
+    for label in labels:
+        s = err["series"][label]
+        # 100 Hz over the 10 s cycle, all from the same origin: time into the cycle
+        assert s["count"] == s["finite"] == 1001 and s["xmin"] == 0 and s["xmax"] == 10, (label, s)
+    assert 3 < peaks[0] < 4 and peaks[-1] < peaks[0] / 10, peaks    # cycle 1's 3.4 mm peak shrinks
+    fig = load["plots"]["Plot!lrfig"]["series"]
+    rms = fig["tool RMS mm"]
+    # one point per cycle, against the cycle number
+    assert rms["count"] == CYCLES and rms["xmin"] == 1 and rms["xmax"] == CYCLES, rms
+    assert 1.5 < rms["max"] < 1.8 and rms["min"] < 0.1, rms           # 1.65 mm -> below 0.1 mm
+    assert fig["closure gap mm"]["count"] == CYCLES and fig["floor mm"]["count"] == CYCLES
+    joints = load["plots"]["Plot!lrjerr"]["series"]
+    assert sorted(joints) == sorted(f"j{j} c{k}" for k in (1, 10) for j in range(1, 5))
+    force = load["plots"]["Plot!lrforce"]["series"]
+    assert 15 < force["|F| c1"]["max"] < 30 and 15 < force["|F| c10"]["max"] < 30
 
 
 def test_3d_panel_draws_the_arm_from_tf(view):
     result, _ = view
-    stats = [load["three_d"]["colors"] for load in result["loads"]]
+    stats = [load["three_d"]["colors"] for load in result["jobs"]["cycle"]]
     for s in stats:
         # every link's colour (foxglove_scene.LINK_COLORS) covers a good patch of the 3D canvas
         for link, floor in (("link1", 1500), ("link2", 1000), ("link3", 800), ("link4", 150)):

@@ -142,6 +142,10 @@ def test_path_view_is_named_for_the_plane_the_path_spans():
     vertical = np.column_stack([0.5 + 0.3 * np.cos(s), np.zeros(50), 0.2 * np.sin(s)])
     assert path_view(horizontal) == ((0, 1), "top view (x-y)")
     assert path_view(vertical) == ((0, 2), "side view (x-z)")
+    # the 2-link arm: joint axes along z, gravity along -y, so x-y is its vertical plane, y up
+    planar = np.column_stack([0.3 * np.cos(s), 0.2 * np.sin(s), np.zeros(50)])
+    assert path_view(planar, (0.0, -9.81, 0.0)) == ((0, 1), "side view (x-y)")
+    assert path_view(planar[:, [1, 0, 2]], (-9.81, 0.0, 0.0)) == ((1, 0), "side view (y-x)")
 
 
 def _series(cycle: int) -> dict:
@@ -188,7 +192,7 @@ def test_summary_png_shows_error_against_time_of_first_and_last_cycle(tmp_path, 
 def test_summary_png_of_one_open_cycle_has_no_per_cycle_panels_and_one_legend_entry(tmp_path, monkeypatch):
     got = _legends(tmp_path, monkeypatch)
     rec = record(1)
-    vertical = rec.tool_ref[:, [0, 2, 1]]       # an arm moving in the x-z plane
+    vertical = rec.tool_ref[:, [0, 2, 1]]       # an arm moving in the vertical x-z plane
     plot_summary(tmp_path / "summary.png", [figures(1)], vertical, vertical, vertical, "two_link",
                  None, first_series=_series(1), last_series=_series(1), closed=False)
     *legends, titles = got

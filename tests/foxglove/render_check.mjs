@@ -1,22 +1,25 @@
-// Opens a cycle log in Foxglove Studio 1.48 (the prebuilt web bundle of @foxglove/studio-base)
-// with the shipped layout, in headless Chromium, and reports what the app shows as JSON:
-//   node render_check.mjs <cycle.mcap> <layout.json> <out dir> <RFC3339 time> [<time> ...]
-// One page load per time (the remote-file source with ?time=...). Per load: player problems,
-// page errors, error snackbars, crashed panels, the topic list, each Plot panel's data (its own
-// "Download plot data as CSV"), and pixel statistics of the 3D panel's canvas. Screenshots go
-// to <out dir>. The chromium binary: $CHROMIUM or /usr/bin/chromium.
+// Opens MCAP logs in Foxglove Studio 1.48 (the prebuilt web bundle of @foxglove/studio-base),
+// each with its layout, in headless Chromium (one browser for all), and reports what the app
+// shows as JSON:
+//   node render_check.mjs <jobs.json> <out dir>
+// jobs.json: [{"name": ..., "mcap": <file>, "layout": <file>, "times": [<RFC3339 time>, ...]}, ...].
+// One page load per job and time (the remote-file source with ?time=...). Per load: player
+// problems, page errors, error snackbars, crashed panels, the topic list, each Plot panel's
+// data (its own "Download plot data as CSV": per series the point count, value and x range; at
+// a job's first time only),
+// the Log panel's text, and pixel statistics of the 3D panel's canvas. Screenshots go to
+// <out dir> as <name>-<k>.png (the app) and <name>-3d-<k>.png. The chromium binary:
+// $CHROMIUM or /usr/bin/chromium.
 import { writeFileSync, readFileSync } from "node:fs";
 import { join } from "node:path";
 import { chromium } from "playwright-core";
 import { startServer } from "./server.mjs";
 
-const [mcapPath, layoutPath, outDir, ...times] = process.argv.slice(2);
-if (!times.length) throw new Error("usage: render_check.mjs <mcap> <layout> <out dir> <time>...");
-const layout = JSON.parse(readFileSync(layoutPath, "utf8"));
-const plotIds = Object.keys(layout.configById).filter((id) => id.startsWith("Plot!"));
-const threeDId = Object.keys(layout.configById).find((id) => id.startsWith("3D!"));
+const [jobsPath, outDir] = process.argv.slice(2);
+if (!outDir) throw new Error("usage: render_check.mjs <jobs.json> <out dir>");
+const jobs = JSON.parse(readFileSync(jobsPath, "utf8"));
 
-const { server, port, requests } = await startServer({ mcapPath, layoutPath });
+const { server, port, requests, files } = await startServer({ mcapPath: jobs[0].mcap, layoutPath: jobs[0].layout });
 const base = `http://127.0.0.1:${port}`;
 const browser = await chromium.launch({
   executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium", headless: true,
@@ -24,7 +27,7 @@ const browser = await chromium.launch({
     "--disable-sync", "--no-first-run", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
     "--disable-dev-shm-usage"],
 });
-const result = { base, loads: [] };
+const result = { base, loads: [], jobs: {} };
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
 async function until(what, fn, timeoutMs = 60000, everyMs = 500) {
@@ -55,11 +58,13 @@ async function plotData(page, title) {
     const cols = line.split(",");
     const value = Number(cols[cols.length - 1]);
     const label = cols.slice(3, cols.length - 1).join(",");
-    const s = (series[label] ??= { count: 0, finite: 0, min: Infinity, max: -Infinity });
+    const x = Number(cols[0]);
+    const s = (series[label] ??= { count: 0, finite: 0, min: Infinity, max: -Infinity, xmin: Infinity, xmax: -Infinity });
     s.count += 1;
     if (Number.isFinite(value)) {
       s.finite += 1; s.min = Math.min(s.min, value); s.max = Math.max(s.max, value);
     }
+    if (Number.isFinite(x)) { s.xmin = Math.min(s.xmin, x); s.xmax = Math.max(s.xmax, x); }
   }
   return series;
 }
@@ -111,9 +116,17 @@ const LINK_COLORS = {   // foxglove_scene.LINK_COLORS for link1..link4 (hue tole
 };
 
 try {
-  for (const [k, time] of times.entries()) {
+ for (const job of jobs) {
+  const layout = JSON.parse(readFileSync(job.layout, "utf8"));
+  const plotIds = Object.keys(layout.configById).filter((id) => id.startsWith("Plot!"));
+  const threeDId = Object.keys(layout.configById).find((id) => id.startsWith("3D!"));
+  const logId = Object.keys(layout.configById).find((id) => id.startsWith("RosOut!"));
+  files["/log.mcap"] = job.mcap;
+  files["/layout.json"] = job.layout;
+  result.jobs[job.name] = [];
+  for (const [k, time] of job.times.entries()) {
     const page = await browser.newPage({ viewport: { width: 1600, height: 1000 }, acceptDownloads: true });
-    const load = { time, console: [], page_errors: [], player_problems: [] };
+    const load = { job: job.name, time, console: [], page_errors: [], player_problems: [] };
     page.on("console", (m) => {
       const text = m.text();
       if (text.startsWith("Player problem")) load.player_problems.push(text.slice(0, 500));
@@ -123,31 +136,33 @@ try {
     const url = `${base}/index.html?ds=remote-file&ds.url=${encodeURIComponent(base + "/log.mcap")}`
       + `&layoutId=cycle-runner&time=${encodeURIComponent(time)}`;
     const t0 = Date.now();
-    await page.goto(url);
+    await page.goto(url, { timeout: 120000 });
     load.boot = await until("the app to boot", () => page.evaluate(() => window.__boot?.stage !== "start" && window.__boot));
     if (load.boot.stage !== "rendered") throw new Error(`boot failed: ${load.boot.error}`);
     // the file is open once the data source sidebar shows its end time
     await until("the data source to open", () => page.getByText("END TIME", { exact: false }).count());
-    await until("the topic list", async () => (await page.locator("li").filter({ hasText: "/tf" }).count()) > 0);
+    await until("the topic list", async () => (await page.locator("li").filter({ hasText: job.first_topic }).count()) > 0);
     // Every plot's series filled up: the CSV's point counts stop growing (block loading done).
+    // The plots show the whole file, the same at any time: read at a job's first time only.
     let plots = {};
-    await until("plot data to finish loading", async () => {
+    if (k === 0) await until("plot data to finish loading", async () => {
       const now = {};
       for (const id of plotIds) now[id] = await plotData(page, layout.configById[id].foxglovePanelTitle);
       const total = (p) => Object.values(p).flatMap((s) => Object.values(s)).reduce((a, s) => a + s.count, 0);
       const done = total(now) > 0 && total(now) === total(plots);
+      if (process.env.RENDER_DEBUG) console.error(job.name, total(now), new Date().toISOString());
       plots = now;
       return done;
-    }, 120000, 2000);
+    }, 400000, 2000);
     load.plots = Object.fromEntries(plotIds.map((id) => [id, {
-      title: layout.configById[id].foxglovePanelTitle, legend: [], series: plots[id] }]));
-    for (const id of plotIds) {
+      title: layout.configById[id].foxglovePanelTitle, legend: [], series: plots[id] ?? {} }]));
+    for (const id of k === 0 ? plotIds : []) {
       const t = tile(page, load.plots[id].title);
       load.plots[id].legend = await t.evaluate((el, labels) =>
         labels.filter((l) => [...el.querySelectorAll("*")].some((n) => n.childElementCount === 0 && n.textContent.trim() === l)),
         layout.configById[id].paths.map((p) => p.label));
     }
-    await sleep(3000);   // let the 3D panel draw the frame at `time`
+    await sleep(threeDId ? 3000 : 1000);   // let the 3D panel draw the frame at `time`
     // the data source sidebar: topics, then problems
     load.topics = await page.evaluate(() => {
       const out = {};
@@ -168,17 +183,26 @@ try {
       [...document.querySelectorAll('[id^="notistack-snackbar"], .notistack-MuiContent-error, [class*="SnackbarContent"]')]
         .map((e) => e.innerText.trim()).filter(Boolean));
     load.crashed_panels = await page.getByText("encountered an unexpected error", { exact: false }).count();
-    const shot = join(outDir, `app-${k}.png`);
+    if (logId) {
+      // the Log panel's tile: the one holding the log's first message
+      const logTile = page.locator(".mosaic-window").filter({ hasText: job.log_contains }).first();
+      load.log_text = (await logTile.count()) ? await logTile.innerText() : "";
+    }
+    const shot = join(outDir, `${job.name}-${k}.png`);
     await page.screenshot({ path: shot });
     load.screenshot = shot;
-    const canvas = tile(page, "3D").locator("canvas").first();
-    const png = await canvas.screenshot({ path: join(outDir, `3d-${k}.png`) });
-    load.three_d = await pixelStats(page, png, LINK_COLORS);
-    load.three_d.screenshot = join(outDir, `3d-${k}.png`);
+    if (threeDId) {
+      const canvas = tile(page, layout.configById[threeDId].foxglovePanelTitle ?? "3D").locator("canvas").first();
+      const png = await canvas.screenshot({ path: join(outDir, `${job.name}-3d-${k}.png`) });
+      load.three_d = await pixelStats(page, png, LINK_COLORS);
+      load.three_d.screenshot = join(outDir, `${job.name}-3d-${k}.png`);
+    }
     load.seconds = (Date.now() - t0) / 1000;
     result.loads.push(load);
+    result.jobs[job.name].push(load);
     await page.close();
   }
+ }
   result.mcap_requests = requests.filter((r) => r.path === "/log.mcap").length;
   result.ranged_mcap_requests = requests.filter((r) => r.path === "/log.mcap" && r.status === 206).length;
   result.not_found = requests.filter((r) => r.status === 404).map((r) => r.path);

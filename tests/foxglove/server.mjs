@@ -1,6 +1,7 @@
 // Static HTTP server that answers Range requests (Foxglove's remote-file source needs them).
 // Routes: /studio/* -> @foxglove/studio-base/assets, /react/* -> react & react-dom UMD builds,
-// /index.html, /log.mcap -> the given MCAP, /layout.json -> the given layout.
+// /index.html, /log.mcap -> the given MCAP, /layout.json -> the given layout (the returned
+// `files` map can point them elsewhere between page loads).
 import { createServer } from "node:http";
 import { createReadStream, statSync } from "node:fs";
 import { dirname, extname, join, normalize } from "node:path";
@@ -74,6 +75,6 @@ export function startServer({ mcapPath, layoutPath, port = 0, log = () => {} }) 
     createReadStream(file, { start, end }).pipe(res);
   });
   return new Promise((resolve) => {
-    server.listen(port, "127.0.0.1", () => resolve({ server, port: server.address().port, requests }));
+    server.listen(port, "127.0.0.1", () => resolve({ server, port: server.address().port, requests, files }));
   });
 }
