@@ -47,7 +47,10 @@ cycle after cycle, learning the assembly cycle between cycles.
   cycle-runner validate scenarios/closed_curve.yaml check a scenario and its FMUs
 
 Every cycle is logged to logs/<scenario>/<run-id>/cycle-NN.mcap (open it in Foxglove with
-layouts/cycle-runner.foxglove-layout.json), with summary.json, summary.csv and summary.png.
+layouts/cycle-runner.foxglove-layout.json); run.mcap there holds every cycle side by side
+(open it with layouts/learning.foxglove-layout.json to compare cycles), with summary.json,
+summary.csv and summary.png. --law all puts a run folder per law in one comparison folder,
+with comparison.csv and comparison.png.
 """
 
 

@@ -30,7 +30,7 @@ LAYOUT = ROOT / "layouts" / "cycle-runner.foxglove-layout.json"
 LEARNING = ROOT / "layouts" / "learning.foxglove-layout.json"
 DOCS_IMAGES = ROOT / "docs" / "images"
 CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
-OFFSETS_S = (2, 6)      # seconds into cycle 1: before and during the push
+OFFSETS_S = (6, 2)      # seconds into cycle 1: during the push (plots read there), and before it
 LEARNING_AT_S = 6       # the learning view, during the push
 CYCLES = 10
 
@@ -89,7 +89,7 @@ def view(tmp_path_factory):
     if os.environ.get("UPDATE_DOCS_IMAGES"):
         DOCS_IMAGES.mkdir(exist_ok=True)
         shutil.copy(shots / "learning-0.png", DOCS_IMAGES / "learning-view.png")
-        shutil.copy(shots / "cycle-1.png", DOCS_IMAGES / "cycle-view-6s.png")
+        shutil.copy(shots / "cycle-0.png", DOCS_IMAGES / "cycle-view-6s.png")
     return result, read_topic_counts(run)
 
 
@@ -168,7 +168,8 @@ def test_the_learning_view_overlays_ten_cycles_and_the_rms_falls(view):
 
 def test_3d_panel_draws_the_arm_from_tf(view):
     result, _ = view
-    stats = [load["three_d"]["colors"] for load in result["jobs"]["cycle"]]
+    during, before = (load["three_d"]["colors"] for load in result["jobs"]["cycle"])
+    stats = [before, during]
     for s in stats:
         # every link's colour (foxglove_scene.LINK_COLORS) covers a good patch of the 3D canvas
         for link, floor in (("link1", 1500), ("link2", 1000), ("link3", 800), ("link4", 150)):

@@ -91,6 +91,7 @@ def test_a_run_interrupted_in_cycle_5_and_resumed_equals_the_whole_run(scenario,
     out = capsys.readouterr().out
     assert "resumed after cycle 4" in out
     assert (run_dir / "summary.json").read_bytes() == (whole_run / "summary.json").read_bytes()
+    assert (run_dir / "run.mcap").read_bytes() == (whole_run / "run.mcap").read_bytes()
     for k in (5, 6):
         assert payloads(run_dir / f"cycle-{k:02d}.mcap") == payloads(whole_run / f"cycle-{k:02d}.mcap")
 
