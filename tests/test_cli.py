@@ -192,9 +192,13 @@ def test_killed_run_keeps_every_finished_cycle(tmp_path):
     assert proc.returncode == -signal.SIGKILL
     (run_dir,) = run_dirs(tmp_path)
     mcaps = sorted(p.name for p in run_dir.glob("*.mcap"))
-    assert mcaps == ["cycle-01.mcap", "cycle-02.mcap", "cycle-03.mcap", "cycle-04.mcap"]
-    for p in run_dir.glob("*.mcap"):
+    assert mcaps == ["cycle-01.mcap", "cycle-02.mcap", "cycle-03.mcap", "cycle-04.mcap", "run.mcap"]
+    for p in run_dir.glob("cycle-*.mcap"):
         assert read_topic_counts(p)["/joint_states"] == 10001
+    # run.mcap is whole and holds the four finished cycles (it is rewritten before each line)
+    run_counts = read_topic_counts(run_dir / "run.mcap")
+    assert run_counts["/run/figures"] == 4 and run_counts["/cycle_04/tool/error"] == 1001
+    assert not any(t.startswith("/cycle_05") for t in run_counts)
     assert all(p.name == "cycle-05.mcap.part" for p in run_dir.glob("*.part"))
 
 
