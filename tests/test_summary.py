@@ -207,3 +207,19 @@ def test_law_comparison_writes_its_table_and_a_figure_of_every_law(tmp_path, mon
     assert (tmp_path / "comparison.csv").read_text().splitlines() == ["law,RMS_e_rad", "smc,1e-3", "pd,2e-3"]
     plot_comparison(tmp_path / "comparison.png", [("smc", _series(1)), ("pd", _series(2))], "every law")
     assert [x for x in got[0] if x in ("smc", "pd")] == ["smc", "pd"]
+
+
+def test_run_log_leaves_non_finite_values_out_of_their_messages(tmp_path):
+    rec = record(1)
+    rec.tool[1000:1011] = np.nan          # a stretch the plant's output was not finite
+    rec.q[1000:1011, 1] = np.inf
+    log = RunLog(tmp_path, ORIGIN, True, 2)
+    log.add_cycle(rec, 1, figures_message(ORIGIN, 1, 3e-3, 4e-3, 3e-3, 3e-3, 20.0, None, 1e-4, 0.0))
+    log.write()
+    err = [m for *_, m in read_messages(log.path, ["/cycle_01/tool/error"])]
+    assert err[100] == {"timestamp": {"sec": 1767225601, "nsec": 0}}          # 1 s: nothing finite
+    assert err[99]["norm_mm"] == pytest.approx(3.0)
+    joint = [m for *_, m in read_messages(log.path, ["/cycle_01/joint/error"])]
+    assert joint[100]["error_mrad"] == {"j1": pytest.approx(0.1)}
+    (fig,) = [m for *_, m in read_messages(log.path, [FIGURES_TOPIC])]
+    assert "floor_mm" not in fig and fig["tool_rms_mm"] == pytest.approx(3.0)   # no floor: left out
