@@ -9,7 +9,9 @@ disturbed by other load):
 - per law (every law of cycle_runner.laws): the fmpy master (CoSimulation) in
   Gauss-Seidel and in Jacobi coupling; the controller's fmi2DoStep alone;
   libcosim with the reference fed from Python every step (override + step(1))
-  and libcosim stepping alone (one step(N) call, inputs held);
+  and libcosim stepping alone (one step(N) call, inputs held) -- libcosimpy is a
+  test extra (`pip install -e '.[test]'`): without it these two columns print
+  "n/a" and the rest is measured as usual;
 - the plant's fmi2DoStep alone (the same for every law), and the floor of a
   ctypes call into an FMU (fmi2GetReal of 0 values) from a Python loop;
 - the peer: the same closed loop written in plain numpy (closed-form rigid
@@ -31,6 +33,7 @@ the fmpy master does: the figures then compare engines, not the scheduler.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import time
 
@@ -196,6 +199,11 @@ class NumpyTwoLink:
         return out
 
 
+def _us(seconds: float) -> str:
+    """A per-step time in microseconds, or n/a for one not measured."""
+    return "n/a" if seconds != seconds else f"{seconds * 1e6:.2f}"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=5000, help="steps per timed run (1 ms each)")
@@ -204,6 +212,8 @@ def main() -> None:
     ap.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU")
     args = ap.parse_args()
     steps, repeats = args.steps, args.repeats
+    # libcosimpy comes with the test extra only; after a plain install its columns are skipped.
+    has_libcosim = importlib.util.find_spec("libcosimpy") is not None
     if not args.no_pin:
         # Before libcosimc is loaded and any execution (and its worker pool) exists.
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
@@ -225,14 +235,15 @@ def main() -> None:
         jac = master(bp, bc, pp, cp, "jacobi")
         t_j, _ = time_master(jac, ref, repeats)
         t_ctrl = time_do_step(gs.controller, steps, repeats, gs.controller_time)
-        t_fed, t_alone = time_libcosim(bp, bc, pp, cp, ref, repeats)
+        t_fed, t_alone = (time_libcosim(bp, bc, pp, cp, ref, repeats) if has_libcosim
+                          else (float("nan"), float("nan")))
         if name == "smc":
             master_smc = (t_gs, gs)
         else:
             gs.free()
         jac.free()
         print(f"{name:<8} {t_gs * us:>10.2f} {t_j * us:>10.2f} {t_ctrl * us:>12.2f} "
-              f"{t_fed * us:>13.2f} {t_alone * us:>15.2f}")
+              f"{_us(t_fed):>13} {_us(t_alone):>15}")
 
     t_smc, gs = master_smc
     # The plant alone: from its initial state (time 0), its inputs held at their last values.
@@ -252,6 +263,8 @@ def main() -> None:
     dq_peer = np.abs(q_peer - pb[:peer_steps + 1, fresh.plant_columns["q"]]).max()
     fresh.free()
 
+    if not has_libcosim:
+        print("libcosim columns: n/a (libcosimpy is not installed; it comes with pip install -e '.[test]')")
     print(f"plant doStep alone {t_plant * us:8.2f}   ctypes call floor {t_floor * us:6.2f}")
     print(f"numpy peer (smc)   {t_peer * us:8.2f}   = {t_peer / t_smc:5.1f} x the master's smc "
           f"step   (peer vs master max |dq| = {dq_peer:.1e} rad over {peer_steps} steps)")

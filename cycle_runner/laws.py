@@ -172,7 +172,17 @@ _FASTSMC_RELATIONS = (
              lambda v: v["L_min"] <= v["k0"] <= v["L_max"]),
     Relation("0 < mu < 1/beta0", ("mu", "beta0"), "{mu} < 1.0 / {beta0}",
              lambda v: v["mu"] < 1.0 / v["beta0"]),
+    # eq. 17's 0 < mu < 1/beta0 < 1: beta0 > 1.
+    Relation("beta0 > 1", ("beta0",), "{beta0} > 1.0", lambda v: v["beta0"] > 1.0),
 )
+
+
+def _fastsmc_parameters(controller, step: float, ndof: int) -> dict[str, object]:
+    """fastsmc_psi of every joint: the paper's psi is a constant diagonal matrix (eq. 10).
+    The scenario's gain `psi` is one number, meaning every joint; the FMU's parameter
+    fastsmc_psi[i] takes one value a joint (another tool may set them apart)."""
+    psi = float(controller.gains.get("psi", SHARED_GAINS[1].start))
+    return {"fastsmc_psi": np.full(ndof, psi)}
 
 
 FASTSMC = Law(
@@ -199,6 +209,12 @@ FASTSMC = Law(
     ),
     disturbance="estimate", step_bound=_fastsmc_step, step_rule="(r0 + r_max) h <= 2",
     relations=_FASTSMC_RELATIONS,
+    joint_parameters=(
+        Variable("fastsmc_psi", "Real", "parameter", (), 1.0, "1",
+                 "FASTSMC surface scale psi_i, the diagonal of eq. 10's psi (from the gain psi)",
+                 min=1e-3, max=1e3),
+    ),
+    derive_parameters=_fastsmc_parameters,
 )
 
 

@@ -32,6 +32,7 @@ typedef struct {
 /* FASTSMC, the fuzzy adaptive super-twisting SMC (laws/fastsmc.c). */
 typedef struct {
     double beta, inv_eps_phi;     /* surface decay rate, 1 / arctangent width */
+    double psi[NDOF], inv_psi[NDOF]; /* eq. 10's diagonal psi (fastsmc_psi) and its inverse */
     double inv_mu_beta0, r0, gamma, eps, L_min, L_max, r_max;
     double scale_sigma, scale_dsigma;
     double centre[FUZZY_SETS];    /* -2a, -a, 0, a, 2a */

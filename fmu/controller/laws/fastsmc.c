@@ -1,10 +1,11 @@
 /* FASTSMC, the fuzzy adaptive super-twisting sliding-mode controller with an
  * arctangent surface, per joint:
  *
- *   sigma = psi (theta - theta(0) exp(-beta t))        (eq. 10: sigma(0) = 0, no reaching phase)
+ *   sigma = psi_i (theta - theta(0) exp(-beta t))      (eq. 10: sigma(0) = 0, no reaching phase;
+ *                                                        psi = diag(psi_1 .. psi_n), fastsmc_psi)
  *   phi(s) = (2/pi) atan(s / eps_phi)                  (arctangent switching, never tanh)
  *   v = -l1 |sigma|^(1/2) phi(sigma) + w + P,  w' = -l2 phi(sigma),  l1 = 1.5 sqrt(L), l2 = 1.1 L
- *   acc = q_d'' - lambda e' - c(t) + psi^-1 v,  c(t) = beta theta(0) exp(-beta t)
+ *   acc = q_d'' - lambda e' - c(t) + psi_i^-1 v,  c(t) = beta theta(0) exp(-beta t)
  *
  * so that sigma' = v + psi D in the computed-torque form. t counts from the
  * first doStep, where theta(0) is captured.
@@ -14,6 +15,10 @@
  * |u_eq| towards l2 and with it L:
  *   s = L - |u_eq| / (mu beta0) - eps,  L' = -(r0 + r) atan(s),  r' = gamma |s|,
  *   L kept in [L_min, L_max], r <= r_max.
+ * r' = gamma |s| is a reading of eq. 21, printed r = gamma |s|: read literally, q = r0 + gamma |s|
+ * would be a fixed function of s and the second adaptive layer would not exist
+ * (docs/control-laws.md#fastsmc-adaptive-gain). eq. 17 needs 0 < mu < 1/beta0 < 1, so beta0 > 1
+ * and mu beta0 < 1 are checked at initialisation (relations of cycle_runner/laws.py).
  *
  * Fuzzy compensation P: inputs sigma and an estimate of sigma' that needs no
  * differentiation (-l1 |sigma|^(1/2) phi(sigma) + P of the previous step),
@@ -43,6 +48,10 @@ static void fastsmc_derive(Instance *inst)
 {
     FastsmcData *c = &inst->d.m.fastsmc;
     c->beta = R(VR_beta);
+    for (int i = 0; i < NDOF; ++i) {
+        c->psi[i] = R(VR_fastsmc_psi + i);
+        c->inv_psi[i] = 1.0 / c->psi[i];
+    }
     c->inv_eps_phi = 1.0 / R(VR_eps_phi);
     c->inv_mu_beta0 = 1.0 / (R(VR_mu) * R(VR_beta0));
     c->r0 = R(VR_r0);
@@ -137,7 +146,7 @@ static void fastsmc_command(Instance *inst, const Signals *s, int capture, Comma
             sigma = 0.0; /* theta(0) = theta at the first evaluation */
             cc = c->beta * theta;
         } else {
-            sigma = m->psi * (theta - c->theta0[i] * c->decay);
+            sigma = c->psi[i] * (theta - c->theta0[i] * c->decay);
             cc = c->beta * c->theta0[i] * c->decay;
         }
         const double ph = TWO_OVER_PI * atan(sigma * c->inv_eps_phi);
@@ -166,8 +175,8 @@ static void fastsmc_command(Instance *inst, const Signals *s, int capture, Comma
         out->sigma[i] = sigma;
         out->adaptive_gain[i] = L;
         out->fuzzy[i] = P;
-        acc[i] = s->ddq_ref[i] - m->lambda * s->de[i] - cc + m->inv_psi * v;
-        dacc[i] = m->inv_psi * (c->w[i] + P);
+        acc[i] = s->ddq_ref[i] - m->lambda * s->de[i] - cc + c->inv_psi[i] * v;
+        dacc[i] = c->inv_psi[i] * (c->w[i] + P);
     }
     computed_torque(m, s, acc, dacc, out);
 }
@@ -189,6 +198,7 @@ static void fastsmc_advance(ModelData *m, double h)
         c->w[i] -= h * sw;
         c->u_eq[i] = sw + keep * (c->u_eq[i] - sw);
         c->L[i] = clamp(L - h * (c->r0 + c->r[i]) * atan(s), c->L_min, c->L_max);
+        /* eq. 21 read as a rate (r' = gamma |s|), not as printed (r = gamma |s|): see the header. */
         c->r[i] = fmin(c->r[i] + h * c->gamma * fabs(s), c->r_max);
         const double rate = h * c->delta * c->sigma[i];
         for (int k = 0; k < FUZZY_RULES; ++k)
