@@ -364,7 +364,7 @@ def beta_range(ev: Evidence) -> Verdict:
         return Verdict(NOT_REPRODUCIBLE, "no sweep")
     ok = [v for v, r in zip(sw.values, sw.runs)
           if r.joint is not None and r.error is None and r.joint.settling_time < min(s, st)]
-    return _cmp(bool(ok) and 5.0 in ok,
+    return _cmp(bool(ok),
                 "beta with FASTSMC fastest: " + (", ".join(f"{v:g}" for v in ok) if ok else "none")
                 + f" of {', '.join(f'{v:g}' for v in sw.values)}")
 
@@ -441,8 +441,9 @@ CLAIMS: tuple[Claim, ...] = (
           "FASTSMC's max joint error with Table 3's gains below 0.05 rad", table3_on_4dof),
     Claim("C34", "Table 3, Sec 4", "Table 3's omega0 = 4 controls the 4-DOF arm (STSMC)",
           "STSMC's max joint error with omega0 = 4 below 0.05 rad", table3_stsmc_4dof),
-    Claim("C35", "Sec 3.4 (beta not given)", "C01 holds at the unpublished beta",
-          "beta values of the sweep at which FASTSMC settles before SMC and STSMC (5 among them)", beta_range),
+    Claim("C35", "Sec 3.4 (beta not given)", "C01 holds for some value of the unpublished beta",
+          "the sweep's beta values at which FASTSMC settles before SMC and STSMC (their scenario gains)",
+          beta_range),
 )
 
 

@@ -16,7 +16,7 @@ from . import figures as fig
 from .cases import CASES, SCENARIO_DIR, load_case
 from .claims import Evidence, verdicts
 from .report import write_report, write_timing
-from .runs import run_case
+from .runs import STEADY_FROM, run_case
 from .sweep import BETAS, OMEGA0S, QUICK_BETAS, QUICK_OMEGA0S, sweep
 from .timing import measure
 
@@ -24,6 +24,7 @@ FIGURE_NAMES = {"two_link": "fig02-04_two_link", "case1_joint2": "fig06-07_case1
                 "case1_tool": "fig06-07_case1_tool", "case2": "fig08-09_case2",
                 "case3": "fig10-11_case3", "table3": "table3_gains"}
 # FASTSMC without its fuzzy layer: consequents held at (almost) 0, no adaptation.
+QUICK_STEADY_FROM = 2.0
 NO_FUZZY = {"fuzzy_psi_max": 1e-12, "fuzzy_delta": 0.0}
 
 
@@ -65,6 +66,9 @@ def main(argv: list[str]) -> int:
         shutil.rmtree(out / sub, ignore_errors=True)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     laws = LAW_NAMES
+    # The 2-link figures "after 5 s" leave out the start transient; --quick's 4 s horizon
+    # has them from 2 s.
+    steady = QUICK_STEADY_FROM if args.quick else STEADY_FROM
     t_start = time.perf_counter()
     total = len(CASES) * len(laws)
     ev = Evidence(runs={}, laws=laws)
@@ -74,19 +78,21 @@ def main(argv: list[str]) -> int:
             k += 1
             print(f"[{k}/{total}] {c.key} {law} ...", end="", file=sys.stderr, flush=True)
             r = run_case(c.key, scenarios[c.key], law, out / "runs" / c.key / law,
-                         progress=lambda m: print(f" {m}", end="", file=sys.stderr, flush=True))
+                         progress=lambda m: print(f" {m}", end="", file=sys.stderr, flush=True),
+                         steady_from=steady)
             ev.runs[(c.key, law)] = r
             state = "ok" if r.error is None and not r.flags else ("stopped" if r.error else "lost control")
             print(f" {state} ({r.wall_time:.1f} s)", file=sys.stderr, flush=True)
     print("FASTSMC without its fuzzy layer (2-link) ...", file=sys.stderr, flush=True)
     ev.no_fuzzy = run_case("two_link", scenarios["two_link"], "fastsmc",
-                           out / "runs" / "two_link" / "fastsmc_no_fuzzy", gains=NO_FUZZY)
+                           out / "runs" / "two_link" / "fastsmc_no_fuzzy", gains=NO_FUZZY,
+                           steady_from=steady)
     two = scenarios["two_link"]
     for law, gain, values in (("fastsmc", "beta", QUICK_BETAS if args.quick else BETAS),
                               ("stsmc", "stsmc_omega0", QUICK_OMEGA0S if args.quick else OMEGA0S)):
         ev.sweeps[f"{law}_{gain.replace('stsmc_', '')}"] = sweep(
             two, law, gain, values, out / "runs",
-            progress=lambda m: print(m, file=sys.stderr, flush=True))
+            progress=lambda m: print(m, file=sys.stderr, flush=True), steady_from=steady)
     print("Table 2: instructions and times per control step ...", file=sys.stderr, flush=True)
     timing = measure(two, laws, args.quick)
     ev.instructions = timing["instructions"]

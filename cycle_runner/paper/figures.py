@@ -28,7 +28,7 @@ def _style(law: str) -> tuple[str, str]:
 
 
 def _save(fig, path: Path, arrays: dict[str, np.ndarray]) -> Path:
-    fig.savefig(path, dpi=110, metadata={"Software": None})
+    fig.savefig(path, dpi=100, metadata={"Software": None})
     np.savez(path.with_suffix(".npz"), **arrays)
     _plt().close(fig)
     return path
@@ -57,7 +57,8 @@ def joint_tracking(path: Path, runs: Sequence[Run], title: str) -> Path:
     ax[-1, 0].set_xlabel("t (s)")
     ax[-1, 1].set_xlabel("t (s)")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    # Fixed margins: tight_layout costs seconds a figure and the layout is the same every time.
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.92, wspace=0.25, hspace=0.15)
     return _save(fig, path, arrays)
 
 
@@ -85,7 +86,7 @@ def tool_tracking(path: Path, runs: Sequence[Run], title: str) -> Path:
     ax[1].set_xlabel("t (s)")
     ax[1].set_ylabel("|x - x_ref| (mm)")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.12, top=0.9, wspace=0.25)
     return _save(fig, path, arrays)
 
 
@@ -119,7 +120,7 @@ def closed_curves(path: Path, run: Run, title: str) -> Path:
     ax[1].legend(fontsize=8)
     arrays |= {"closure_gap_mm": gaps, "tool_rms_mm": rms}
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.12, top=0.9, wspace=0.25)
     return _save(fig, path, arrays)
 
 
@@ -154,5 +155,5 @@ def sensitivity(path: Path, sweeps: Sequence[Sweep], references: dict[str, float
         arrays |= {f"{sw.law}_{sw.gain}_values": np.array(sw.values),
                    f"{sw.law}_{sw.gain}_settling_shown": shown,
                    f"{sw.law}_{sw.gain}_steady_rms": np.nan_to_num(steady, nan=0.0)}
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.92, bottom=0.12, top=0.9, wspace=0.45)
     return _save(fig, path, arrays)

@@ -164,8 +164,9 @@ def write_report(out: Path, cases: Sequence[Case], scenarios: dict[str, Scenario
     L: list[str] = [
         "# The source paper's study, run on this implementation",
         "",
-        f"Made by `{command}`" + (" (--quick: short horizons, at most 2 cycles; the numbers are not the "
-                                   "paper's cases' but have their structure)." if quick else "."),
+        f"Made by `{command}`" + (" (--quick: short horizons, at most 2 cycles, the 2-link figures \"after 5 s\" taken "
+                                   "after 2 s; the numbers are not the paper's cases' but have their "
+                                   "structure)." if quick else "."),
         "Every law of `cycle_runner/laws.py` on every case of `scenarios/paper/`, in process, no logs; "
         "each run's figures are in `runs/<case>/<law>/summary.json`. A table shows the last cycle of a run.",
         "Wall times are in [timing.md](timing.md) (they differ from run to run; this file does not).",
@@ -219,7 +220,8 @@ def write_report(out: Path, cases: Sequence[Case], scenarios: dict[str, Scenario
 
 def write_timing(out: Path, laws: Sequence[str], timing: dict) -> Path:
     lines = ["# Wall times (differ from run to run)", "",
-             "| law | us per controller fmi2DoStep (Python loop, ctypes floor subtracted) | "
+             f"ctypes call floor: {timing['step_us'].get('ctypes_floor', float('nan')):.2f} us.", "",
+             "| law | us per controller fmi2DoStep (Python loop) | "
              f"whole 2-link run, mean of {timing['repeats']} (s) |", "|---|---|---|"]
     for law in laws:
         lines.append(f"| {law} | {timing['step_us'][law]:.2f} | {timing['run_s'][law]:.3f} |")

@@ -74,7 +74,7 @@ def _eq34_residual(run: AssemblyRun, rec) -> float:
 
 def run_case(case: str, scenario: Scenario, law: str, out_dir: Optional[Path],
              gains: Mapping[str, float] | None = None,
-             progress: Callable[[str], None] | None = None) -> Run:
+             progress: Callable[[str], None] | None = None, steady_from: float = STEADY_FROM) -> Run:
     """Run `law` on the scenario (gains overlaid when given); write its summary.json under
     out_dir (when given) and return what the report keeps."""
     s = with_overrides(scenario, law=law)
@@ -108,7 +108,7 @@ def run_case(case: str, scenario: Scenario, law: str, out_dir: Optional[Path],
         k = rec.rows - 1
         q_ref = rec.q_ref[:k] if run.closed else run.predeflected.q[:k]
         joint = joint_figures(rec.t[:k], rec.q[:k], q_ref, rec.tau[:k], rec.saturated[:k],
-                              run.step, threshold=JOINT_THRESHOLD, steady_from=STEADY_FROM) if k else None
+                              run.step, threshold=JOINT_THRESHOLD, steady_from=steady_from) if k else None
         effort = float(np.sum(rec.tau[:k] ** 2) * run.step)
         residual = _eq34_residual(run, rec)
         sl = slice(0, k, FIGURE_STRIDE)

@@ -27,11 +27,11 @@ class Sweep:
 
 
 def sweep(scenario: Scenario, law: str, gain: str, values: tuple[float, ...], out_dir: Optional[Path],
-          progress: Callable[[str], None] | None = None) -> Sweep:
+          progress: Callable[[str], None] | None = None, steady_from: float = 5.0) -> Sweep:
     runs = []
     for v in values:
         if progress is not None:
             progress(f"sweep {law} {gain} = {v:g}")
         d = None if out_dir is None else Path(out_dir) / f"sweep_{gain}" / f"{v:g}"
-        runs.append(run_case(f"sweep_{gain}", scenario, law, d, gains={gain: v}))
+        runs.append(run_case(f"sweep_{gain}", scenario, law, d, gains={gain: v}, steady_from=steady_from))
     return Sweep(law, gain, tuple(values), runs)

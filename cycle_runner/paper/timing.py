@@ -6,7 +6,7 @@
   instantiation and initialisation cancel: (I(N2) - I(N1)) / (N2 - N1). Deterministic.
   Without valgrind (or under --quick) it is "not measured".
 - Time per control step (us): the controller's fmi2DoStep called from a Python loop as the
-  master calls it, minus the floor of a ctypes call into the FMU (best of 3).
+  master calls it (best of 3), with the floor of a ctypes call into the FMU beside it.
 - Whole run (s): the 2-link case's co-simulation, mean of `repeats` runs (10 in the full
   mode), as the paper's "tested ten times, the calculation time taken as their average".
 Wall times vary from run to run: they go to timings.json / timing.md, never to report.md.
@@ -116,7 +116,10 @@ def step_times(s: Scenario, laws: tuple[str, ...], steps: int = 2000, repeats: i
                 for _ in range(steps):
                     get(comp, vr.ctypes.data, 0, buf.ctypes.data)
                 floor = min(floor, (time.perf_counter() - t0) / steps)
-            out[law] = max(best - floor, 0.0) * 1e6
+            # The floor (a ctypes call doing nothing) is reported beside, not subtracted: on a
+            # 2-joint arm the step itself is of the same order as the call.
+            out[law] = best * 1e6
+            out["ctypes_floor"] = min(out.get("ctypes_floor", np.inf), floor * 1e6)
         finally:
             inst.free()
     return out
