@@ -28,7 +28,8 @@ def plant_parameters(arm: ArmModel, q0: np.ndarray, *, substeps: int = 4,
                      torque_error_period: float = 2.0, torque_error_width: float = 0.5,
                      torque_noise: float = 0.0, noise_seed: int = 1, encoder_counts: int = 0,
                      contact_link: int | None = None,
-                     contact_point: np.ndarray | None = None) -> dict[str, object]:
+                     contact_point: np.ndarray | None = None, contact_stiffness: float = 0.0,
+                     contact_damping: float = 0.0) -> dict[str, object]:
     """Parameters of the plant FMU for the true arm `arm`, starting at rest at q0."""
     p = arm_parameters(arm)
     p.update({
@@ -42,6 +43,7 @@ def plant_parameters(arm: ArmModel, q0: np.ndarray, *, substeps: int = 4,
         "torque_error_period": torque_error_period, "torque_error_width": torque_error_width,
         "torque_noise": torque_noise, "noise_seed": int(noise_seed),
         "encoder_counts": int(encoder_counts),
+        "contact_stiffness": float(contact_stiffness), "contact_damping": float(contact_damping),
     })
     return p
 
@@ -67,7 +69,9 @@ def scenario_parameters(scenario: "Scenario", true_arm: ArmModel,
         torque_error_period=te.period, torque_error_width=te.width,
         torque_noise=d.torque_noise, noise_seed=d.noise_seed, encoder_counts=d.encoder_counts,
         contact_link=contact.link if contact else None,
-        contact_point=np.asarray(contact.point) if contact else None)
+        contact_point=np.asarray(contact.point) if contact else None,
+        contact_stiffness=contact.stiffness if contact else 0.0,
+        contact_damping=contact.damping if contact else 0.0)
     from .laws import LAWS
     gains = LAWS[s.controller.law].fmu_gains(s.controller, s.cosim.step, s.robot.ndof)
     return plant, controller_parameters(s.robot, s.controller.law_code, gains)

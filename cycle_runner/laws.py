@@ -244,6 +244,46 @@ MPC = Law(
 )
 
 
+# ------------------------------------------------------------------ task-space impedance MPC
+
+def _tsmpc_parameters(controller, step: float, ndof: int) -> dict[str, object]:
+    """tsmpc_kx, tsmpc_dx: the first-move gains of eq. 35's horizon on the task-space
+    impedance error (cycle_runner.mpc.impedance_mpc_gains), one value a joint as MPC's."""
+    from .mpc import impedance_mpc_gains
+    g = {**{v.name: float(v.start) for v in TSMPC_GAINS}, **controller.gains}
+    kx, dx = impedance_mpc_gains(step, g["tsmpc_k"], g["tsmpc_d"], int(round(g["tsmpc_horizon"])))
+    return {"tsmpc_kx": np.full(ndof, kx), "tsmpc_dx": np.full(ndof, dx)}
+
+
+TSMPC_GAINS = (
+    _gain("tsmpc_k", 100.0, "1/s2", "task-space impedance stiffness K/M (eq. 36)", hi=1e8),
+    _gain("tsmpc_d", 20.0, "1/s", "task-space impedance damping D/M (eq. 36)", hi=1e5),
+    _gain("tsmpc_horizon", 5.0, "1", "horizon d of eq. 35 (steps, rounded)", strict=False, hi=1000.0),
+)
+
+
+TSMPC = Law(
+    name="tsmpc", code=6,
+    summary="task-space impedance MPC of the tool point (eqs. 35-36), null space on the joint reference",
+    gains=TSMPC_GAINS,
+    disturbance="torque_residual",
+    # The task-space error under the held command is the double integrator of the PD law with
+    # (k_x, d_x) <= (tsmpc_k, tsmpc_d) (the horizon only lowers them): the PD bound on the
+    # one-step gains, with the loop margin.
+    step_bound=lambda g: LOOP_MARGIN * min(2.0 / g["tsmpc_d"], 2.0 * g["tsmpc_d"] / g["tsmpc_k"]),
+    step_rule="h <= 0.8 min(2 / tsmpc_d, 2 tsmpc_d / tsmpc_k)",
+    joint_parameters=(
+        Variable("tsmpc_kx", "Real", "parameter", (), 100.0, "1/s2",
+                 "task-space MPC position gain (computed from tsmpc_k, tsmpc_d, tsmpc_horizon)",
+                 min=0.0, max=1e8),
+        Variable("tsmpc_dx", "Real", "parameter", (), 20.0, "1/s",
+                 "task-space MPC velocity gain (computed from tsmpc_k, tsmpc_d, tsmpc_horizon)",
+                 min=0.0, max=1e6),
+    ),
+    derive_parameters=_tsmpc_parameters,
+)
+
+
 # The registry, in code order. A new law is one entry here (a Law(...) with its gains inside)
 # and its C file fmu/controller/laws/<name>.c.
 LAWS: dict[str, Law] = {law.name: law for law in (
@@ -259,6 +299,7 @@ LAWS: dict[str, Law] = {law.name: law for law in (
         # derived in fmu/controller/laws/pd.c); with the loop margin:
         step_bound=lambda g: LOOP_MARGIN * min(2.0 / g["pd_kd"], 2.0 * g["pd_kd"] / g["pd_kp"]),
         step_rule="h <= 0.8 min(2 / pd_kd, 2 pd_kd / pd_kp)"),
+    TSMPC,
 )}
 LAW_NAMES: tuple[str, ...] = tuple(LAWS)
 LAW_CODES: dict[str, int] = {law.name: law.code for law in LAWS.values()}

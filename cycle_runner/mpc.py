@@ -61,3 +61,36 @@ def mpc_gains(step: float, horizon: int, q_weight: float, qd_weight: float,
         p = q + a.T @ p @ (a - b @ k)
         p = 0.5 * (p + p.T)  # keep it symmetric against round-off
     return float(k[0, 0]), float(k[0, 1])
+
+
+def impedance_mpc_gains(step: float, k: float, d: float, horizon: int) -> tuple[float, float]:
+    """First-move gains (k_x, d_x) of the task-space impedance MPC (eqs. 35-36,
+    docs/control-laws.md#tsmpc), per task axis.
+
+    The sliding vector's rate is the impedance error of eq. 6 with the inertia normalised
+    (M = 1; k = K/M, d = D/M; the contact force is not measured, F_e = 0 in the prediction):
+
+        sigma'_j = eps''_j + d eps'_j + k eps_j,   eps = x_r - x,   eps'' = w,
+
+    w the task-space error acceleration, held over the horizon (the integrator chain
+    driven by v). From eps, eps' at j = 0 and t_j = j h:
+
+        sigma'_j = alpha_j w + beta_j,  alpha_j = 1 + d t_j + k t_j^2 / 2,
+        beta_j = d eps' + k (eps + t_j eps').
+
+    v = argmin sum_{j=0}^{horizon} sigma'_j^2 (eq. 35, unconstrained) gives
+    w = -sum alpha_j beta_j / sum alpha_j^2 = -(k_x eps + d_x eps'), with
+
+        k_x = k sum alpha_j / sum alpha_j^2,   d_x = sum alpha_j (d + k t_j) / sum alpha_j^2.
+
+    horizon = 0 is the one-step minimum sigma' = 0, k_x = k, d_x = d. -> (1/s^2, 1/s).
+    """
+    h = float(step)
+    if not (np.isfinite(h) and h > 0.0):
+        raise ValueError(f"step must be > 0, got {step!r}")
+    if int(horizon) != horizon or horizon < 0:
+        raise ValueError(f"horizon must be an integer >= 0, got {horizon!r}")
+    t = np.arange(int(horizon) + 1) * h
+    alpha = 1.0 + d * t + 0.5 * k * t * t
+    s2 = float(np.sum(alpha * alpha))
+    return float(k * np.sum(alpha) / s2), float(np.sum(alpha * (d + k * t)) / s2)

@@ -135,6 +135,8 @@ class Contact:
     ramp_on: tuple[float, float]        # s, within the cycle
     ramp_off: tuple[float, float]       # s
     seed: int = 1
+    stiffness: float = 0.0              # N/m, eq. 6's contact impedance K_h (0: the force as given)
+    damping: float = 0.0                # N s/m, D_h
 
 
 @dataclass(frozen=True)
@@ -951,7 +953,8 @@ def _read_disturbances(at: _At, n: int, tool_point: tuple, period: float, tau_ma
 
 
 def _read_contact(at: _At, n: int, tool_point: tuple, period: float) -> Contact:
-    f = _Fields(at, ("magnitude", "variation", "direction", "link", "point", "ramp_on", "ramp_off", "seed"))
+    f = _Fields(at, ("magnitude", "variation", "direction", "link", "point", "ramp_on", "ramp_off", "seed",
+                     "stiffness", "damping"))
     magnitude = f.get("magnitude", _Num(0, 1e4, lo_open=True, unit="N"), 20.0)
     variation = f.get("variation", _Num(0, unit="N"), 2.0)
     if variation >= magnitude:
@@ -983,7 +986,9 @@ def _read_contact(at: _At, n: int, tool_point: tuple, period: float) -> Contact:
                                f"times within [0, {_fmt(period)}] s")
     return Contact(magnitude=magnitude, variation=variation, direction=tuple(float(x) for x in direction / norm),
                    link=link, point=tuple(point), ramp_on=tuple(ramp_on), ramp_off=tuple(ramp_off),
-                   seed=f.get("seed", _Int(0, MAX_SEED), 1))
+                   seed=f.get("seed", _Int(0, MAX_SEED), 1),
+                   stiffness=f.get("stiffness", _Num(0, 1e6, unit="N/m"), 0.0),
+                   damping=f.get("damping", _Num(0, 1e4, unit="N s/m"), 0.0))
 
 
 def _step_budget(at: _At, seconds: float, step: float) -> None:

@@ -407,6 +407,11 @@ def plant_variables(n: int) -> ModelVariables:
                  min=-LENGTH, max=LENGTH),
         Variable("contact_point", "Real", "parameter", (3,), 0.0, "m", "contact point in frame contact_link",
                  min=-LENGTH, max=LENGTH),
+        # eq. 6's impedance of the contact (docs/model.md#contact-impedance); 0, 0: F_contact as given.
+        Variable("contact_stiffness", "Real", "parameter", (), 0.0, "N/m",
+                 "contact impedance K_h: the push falls by K_h times the spring-induced deflection", min=0.0, max=1e6),
+        Variable("contact_damping", "Real", "parameter", (), 0.0, "N.s/m",
+                 "contact impedance D_h: the push falls by D_h times the deflection's rate", min=0.0, max=1e4),
         Variable("torque_error_amplitude", "Real", "parameter", (), 0.2, "1",
                  "relative torque error: tau_d = amplitude * sat(tau) * p(t)", min=-1.0, max=1.0),
         Variable("torque_error_period", "Real", "parameter", (), 2.0, "s", "period of p(t)",

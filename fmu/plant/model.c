@@ -117,6 +117,37 @@ static void contact_torque(const ModelData *m, const double q[NDOF], const doubl
         tau_c[i] = J[i] * F[0] + J[NDOF + i] * F[1] + J[2 * NDOF + i] * F[2];
 }
 
+/* The contact impedance of eq. 6 (docs/model.md#contact-impedance), read as the human's
+ * hand: a spring K_h and damper D_h between the hand and the contact point, the hand aimed
+ * F_contact / K_h beyond where the point would be without the push. The push then falls
+ * as the arm yields: F_e = F_contact - K_h dX - D_h dX', dX = J_c(q_l) dq the contact
+ * point's displacement by the joint springs' push-induced deflection
+ * dq = q_l - q_m + K^-1 G(q_l) (the gravity part, which the reference pre-deflects for,
+ * left out), dX' = J_c (q_l' - q_m'). Evaluated at the start of the step and held over it,
+ * like F_contact; only while F_contact != 0 (the hand touches) and on elastic joints. */
+static void contact_impedance(const ModelData *m, const double x[PLANT_NX], double F[3])
+{
+    double J[3 * NDOF], G[NDOF], dq[NDOF], rate[NDOF];
+    int i, r;
+    if (m->rigid || (m->contact_stiffness == 0.0 && m->contact_damping == 0.0)
+        || (F[0] == 0.0 && F[1] == 0.0 && F[2] == 0.0))
+        return;
+    arm_gravity(&m->arm, x, G);
+    arm_point_jacobian(&m->arm, x, m->contact_link, m->contact_point, J);
+    for (i = 0; i < NDOF; i++) {
+        dq[i] = x[i] - x[2 * NDOF + i] + G[i] / m->stiffness[i];
+        rate[i] = x[NDOF + i] - x[3 * NDOF + i];
+    }
+    for (r = 0; r < 3; r++) {
+        double d = 0.0, v = 0.0;
+        for (i = 0; i < NDOF; i++) {
+            d += J[NDOF * r + i] * dq[i];
+            v += J[NDOF * r + i] * rate[i];
+        }
+        F[r] -= m->contact_stiffness * d + m->contact_damping * v;
+    }
+}
+
 /* dx = f(x, u, F_e), u = sat(tau) + tau_d. The link accelerations come from the
  * articulated-body algorithm (arm_forward_dynamics, O(NDOF)): elastic, the link chain
  * driven by the spring torque; rigid, the same chain with the motor inertia B as each
@@ -378,6 +409,8 @@ static int plant_constants(const Instance *inst, ModelData *m)
                                    m->contact_point);
     m->inv_coulomb_velocity = 1.0 / r[VR_coulomb_velocity];
     m->substeps = inst->d.i[VR_substeps];
+    m->contact_stiffness = r[VR_contact_stiffness];
+    m->contact_damping = r[VR_contact_damping];
     m->contact_link = inst->d.i[VR_contact_link];
     m->encoder_scale = inst->d.i[VR_encoder_counts] / TWO_PI;
     m->torque_error_shape = inst->d.i[VR_torque_error_shape];
@@ -485,6 +518,7 @@ fmi2Status model_do_step(Instance *inst, double t, double h)
     }
     for (j = 0; j < 3; j++)
         F[j] = R(VR_F_contact + j);
+    contact_impedance(m, m->x, F);
     contact = F[0] != 0.0 || F[1] != 0.0 || F[2] != 0.0;
     actuator(inst, t, 1, u);
 

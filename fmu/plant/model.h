@@ -34,6 +34,8 @@ typedef struct {
     double tau_max[NDOF];
     double tool_point[3];          /* in the last link frame */
     double contact_point[3];       /* in frame contact_link */
+    double contact_stiffness;      /* K_h of the contact impedance (eq. 6), N/m; 0: off */
+    double contact_damping;        /* D_h, N s/m */
     double te_amplitude;           /* tau_d = amplitude sat(tau) p(t) */
     double te_period, te_width;
     double noise_std;              /* torque noise per step, N m */

@@ -58,6 +58,9 @@ controller:
     pd:
       pd_kp: 40000.0
       pd_kd: 400.0
+    tsmpc:              # task-space impedance MPC (eqs. 35-36): the joint MPC's loop (Kp 3030,
+      tsmpc_k: 3000.0   # Kd 83.5) put on the tool point
+      tsmpc_d: 85.0
   mpc:
     horizon: 1000
     q_weight: 1.0e7

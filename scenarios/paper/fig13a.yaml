@@ -60,6 +60,9 @@ controller:
     pd:                 # motor-side axis at 200 rad/s, critically damped: it lags the curve by
       pd_kp: 40000.0    # ~ q_d'' / kp (no inertia feed-forward); h = 1 ms is well inside its
       pd_kd: 400.0      # step bound 0.8 min(2 / kd, 2 kd / kp) = 4 ms
+    tsmpc:              # task-space impedance MPC (eqs. 35-36): the joint MPC's loop (Kp 3030,
+      tsmpc_k: 3000.0   # Kd 83.5) put on the tool point
+      tsmpc_d: 85.0
   # MPC baseline: unconstrained receding-horizon gain on the feedback-linearised joint error
   # (1 s horizon); weights set for a ~9 Hz loop, below the 16-54 Hz link modes. It has no
   # disturbance estimate, so the push bends it further than the sliding-mode laws.

@@ -64,6 +64,9 @@ controller:
     pd:
       pd_kp: 40000.0
       pd_kd: 400.0
+    tsmpc:              # task-space impedance MPC (eqs. 35-36): the joint MPC's loop (Kp 3030,
+      tsmpc_k: 3000.0   # Kd 83.5) put on the tool point
+      tsmpc_d: 85.0
   # MPC baseline: unconstrained receding-horizon gain on the feedback-linearised joint error
   # (1 s horizon); weights set for a ~9 Hz loop, below the 16-54 Hz link modes. It has no
   # disturbance estimate, so the push bends it further than the sliding-mode laws.
