@@ -54,9 +54,9 @@ def test_report_has_every_case_law_and_claim(report):
 def test_every_figure_exists_and_plots_finite_numbers(report):
     text = (report / "report.md").read_text()
     names = re.findall(r"!\[[^\]]*\]\(figures/([^)]+)\)", text)
-    # Figs 2-4 (one), 6-7 (two force variants), 8-9, 10-11 and Table 3: joints and tool each;
+    # Figs 2-4 (one), 6-7 (three force variants), 8-9, 10-11 and Table 3: joints and tool each;
     # Fig 13 (a, b); the sensitivity sweep.
-    assert len(names) == 1 + 2 * 5 + 2 + 1
+    assert len(names) == 1 + 2 * 6 + 2 + 1
     for name in names:
         png = report / "figures" / name
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -12,7 +12,7 @@ SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios" / "paper"
 # In --quick every time of a closed-curve case (duration, dwell, push ramps, hold) is scaled
 # by this factor, the 2-link horizon cut to QUICK_JOINT_DURATION s and every case runs at
 # most QUICK_ITERATIONS cycles: short horizons with the same structure.
-QUICK_TIME_SCALE = 0.25
+QUICK_TIME_SCALE = 0.125
 QUICK_JOINT_DURATION = 4.0
 QUICK_ITERATIONS = 2
 
@@ -39,6 +39,8 @@ CASES: tuple[Case, ...] = (
          "Case 1: large smooth curve, periodic force on the second link (as the paper's Simscape model)"),
     Case("case1_tool", "case1_tool.yaml", "Figs 6-7",
          "Case 1: large smooth curve, periodic force at the tool"),
+    Case("case1_impedance", "case1_impedance.yaml", "Figs 6-7, eq. 6",
+         "Case 1 with the push at the tool through eq. 6's contact impedance (K_h 1000 N/m, D_h 20 N s/m)"),
     Case("case2", "case2.yaml", "Figs 8-9", "Case 2: small curve with sharp turns, no force"),
     Case("case3", "case3.yaml", "Figs 10-11",
          "Case 3: case 2's curve with case 1's force, stiffness model between cycles"),

@@ -276,18 +276,23 @@ def most_accurate(case: str) -> Callable[[Evidence], Verdict]:
     return rule
 
 
-def mpc_large(case: str) -> Callable[[Evidence], Verdict]:
+def mpc_large(case: str, law: str = "mpc") -> Callable[[Evidence], Verdict]:
     def rule(ev: Evidence) -> Verdict:
-        m, f = ev.fig(case, "mpc", "tool_rms"), ev.fig(case, "fastsmc", "tool_rms")
+        m, f = ev.fig(case, law, "tool_rms"), ev.fig(case, "fastsmc", "tool_rms")
         return _cmp(m > 2 * f if _finite(m, f) else None,
-                    f"tool RMS MPC {_g(m * 1e3, 'mm')}, FASTSMC {_g(f * 1e3, 'mm')} (more than 2x)")
+                    f"tool RMS {law.upper()} {_g(m * 1e3, 'mm')}, FASTSMC {_g(f * 1e3, 'mm')} (more than 2x)")
     return rule
 
 
-def mpc_worse_case3(ev: Evidence) -> Verdict:
-    a, b = ev.fig("case2", "mpc", "tool_rms"), ev.fig("case3", "mpc", "tool_rms")
-    return _cmp(b > a if _finite(a, b) else None,
-                f"MPC tool RMS case 3 {_g(b * 1e3, 'mm')}, case 2 {_g(a * 1e3, 'mm')}")
+def mpc_worse_case3_of(law: str) -> Callable[[Evidence], Verdict]:
+    def rule(ev: Evidence) -> Verdict:
+        a, b = ev.fig("case2", law, "tool_rms"), ev.fig("case3", law, "tool_rms")
+        return _cmp(b > a if _finite(a, b) else None,
+                    f"{law.upper()} tool RMS case 3 {_g(b * 1e3, 'mm')}, case 2 {_g(a * 1e3, 'mm')}")
+    return rule
+
+
+mpc_worse_case3 = mpc_worse_case3_of("mpc")
 
 
 def sliding_like_case2(ev: Evidence) -> Verdict:
@@ -441,7 +446,13 @@ CLAIMS: tuple[Claim, ...] = (
           "FASTSMC's max joint error with Table 3's gains below 0.05 rad", table3_on_4dof),
     Claim("C34", "Table 3, Sec 4", "Table 3's omega0 = 4 controls the 4-DOF arm (STSMC)",
           "STSMC's max joint error with omega0 = 4 below 0.05 rad", table3_stsmc_4dof),
-    Claim("C35", "Sec 3.4 (beta not given)", "C01 holds for some value of the unpublished beta",
+    Claim("C35", "Sec 3.5, eqs. 35-36", "the task-space MPC of eqs. 35-36 tracks worse than FASTSMC",
+          "TSMPC's tool RMS in case 2 more than twice FASTSMC's", mpc_large("case2", "tsmpc")),
+    Claim("C36", "Sec 3.5, eqs. 35-36", "the task-space MPC's error grows with the force (case 3 vs 2)",
+          "TSMPC's tool RMS case 3 above case 2", mpc_worse_case3_of("tsmpc")),
+    Claim("C37", "Sec 2, eq. 6, Case 1", "with the force as eq. 6's impedance, no law shows an obvious error",
+          "every law's largest tool error below 1 % of the path's size", no_obvious_error("case1_impedance")),
+    Claim("C38", "Sec 3.4 (beta not given)", "C01 holds for some value of the unpublished beta",
           "the sweep's beta values at which FASTSMC settles before SMC and STSMC (their scenario gains)",
           beta_range),
 )

@@ -21,7 +21,8 @@ from .sweep import BETAS, OMEGA0S, QUICK_BETAS, QUICK_OMEGA0S, sweep
 from .timing import measure
 
 FIGURE_NAMES = {"two_link": "fig02-04_two_link", "case1_joint2": "fig06-07_case1_joint2",
-                "case1_tool": "fig06-07_case1_tool", "case2": "fig08-09_case2",
+                "case1_tool": "fig06-07_case1_tool", "case1_impedance": "fig06-07_case1_impedance",
+                "case2": "fig08-09_case2",
                 "case3": "fig10-11_case3", "table3": "table3_gains"}
 # FASTSMC without its fuzzy layer: consequents held at (almost) 0, no adaptation.
 QUICK_STEADY_FROM = 2.0
@@ -41,7 +42,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("paper-report"),
                    help="report folder (default: paper-report); its runs/ and figures/ are replaced")
     p.add_argument("--quick", action="store_true",
-                   help="short horizons: 1/4 of each curve's time, 4 s of the 2-link case, at most 2 "
+                   help="short horizons: 1/8 of each curve's time, 4 s of the 2-link case, at most 2 "
                         "cycles, 3 sweep points a gain, no instruction counts, timing runs once")
     p.add_argument("--scenarios", type=Path, default=SCENARIO_DIR,
                    help=f"folder of the case scenarios (default: {SCENARIO_DIR})")

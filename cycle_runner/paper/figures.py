@@ -145,6 +145,10 @@ def sensitivity(path: Path, sweeps: Sequence[Sweep], references: dict[str, float
             if law != sw.law and np.isfinite(t):
                 a.axhline(t, color=_style(law)[0], ls="--", lw=1, label=f"{law.upper()} ({t:.3g} s)")
         a.set_xscale("log")
+        from matplotlib.ticker import FixedLocator, NullLocator
+        a.xaxis.set_major_locator(FixedLocator(sw.values))
+        a.xaxis.set_minor_locator(NullLocator())
+        a.set_xticklabels([f"{v:g}" for v in sw.values])
         a.set_xlabel(sw.gain)
         a.set_ylabel("settling time, all |e_i| < 1e-3 rad (s)")
         b = a.twinx()

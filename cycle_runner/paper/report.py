@@ -146,6 +146,11 @@ ASSUMPTIONS = (
     ("the curves", "case 1: ellipse 140 x 120 mm; cases 2-3: 50 x 40 mm rectangle, 4 mm corners; Fig 13: "
      "ellipse 100 x 80 mm; 8 s each", "no size given"),
     ("Fig 13(b)'s links", "links 2 and 3 at 0.20 m (Table 3: 0.15 m)", "the paper gives no second set"),
+    ("contact impedance (eq. 6)", "K_h 1000 N/m, D_h 20 N s/m, no mass term, in case1_impedance",
+     "the paper gives eq. 6 without values; a relaxed human arm"),
+    ("task-space MPC (eqs. 35-36)", "K/M 3000 1/s^2, D/M 85 1/s (the joint MPC's loop; 2-link 100, 20), horizon "
+     "d = 5 steps, F_e = 0 in the prediction, the tool point the last frame's origin",
+     "the paper gives no values and no force measurement"),
     ("learning in case 3 and Fig 13", "the stiffness model (eq. 34) between cycles, no tool sensor",
      "the paper's compensation before the next iteration"),
 )
