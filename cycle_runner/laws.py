@@ -259,6 +259,8 @@ TSMPC_GAINS = (
     _gain("tsmpc_k", 100.0, "1/s2", "task-space impedance stiffness K/M (eq. 36)", hi=1e8),
     _gain("tsmpc_d", 20.0, "1/s", "task-space impedance damping D/M (eq. 36)", hi=1e5),
     _gain("tsmpc_horizon", 5.0, "1", "horizon d of eq. 35 (steps, rounded)", strict=False, hi=1000.0),
+    _gain("tsmpc_rho", 0.01, "m2", "weight of the joint reference against the tool error (regulariser)",
+          lo=1e-9, hi=10.0, strict=False),
 )
 
 

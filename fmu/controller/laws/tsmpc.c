@@ -15,9 +15,13 @@
  * with (kx, dx) computed in Python from (k, d, horizon) at the step
  * (cycle_runner/mpc.py: impedance_mpc_gains) and passed as tsmpc_kx, tsmpc_dx (the task
  * axes use joint 1's entry). With J 3 x n, v = J+ (x_r'' + kx eps + dx eps' - J' q')
- * + (I - J+ J) w, J+ = J^T (J J^T + lambda^2 I)^-1 (damped, lambda = 1e-3 m: a planar arm's
- * J has a zero row), and w = q_d'' - kx e - dx e' the joint reference in the null space
- * (the 4-DOF arm's tool pitch). J' q' is a central difference of J along q' (5 us of
+ * + (I - J+ J) w in the limit rho -> 0, w = q_d'' - kx e - dx e' the joint reference's
+ * acceleration; for rho > 0 (tsmpc_rho, m^2) v minimises |J v + J' q' - x''|^2 + rho |v - w|^2:
+ *   v = w + J^T (J J^T + rho I)^-1 (x_r'' + kx eps + dx eps' - J' q' - J w),
+ * the joint reference as the regulariser of eq. 35's least squares. It takes the null space
+ * (the 4-DOF arm's tool pitch) and the badly conditioned directions near a singularity,
+ * where the tool error cannot tell the elbow's branches apart (a planar arm's J has a zero
+ * row; the 2-link reference passes through the stretched arm). J' q' is a central difference of J along q' (5 us of
  * motion). Then tau = M0 v + C0 q' + G0 + F0 (the computed-torque frame).
  *
  * No states, no disturbance estimate (the learners use the torque residual). Step bound:
@@ -29,7 +33,6 @@
 #include "arm.h"
 #include "law.h"
 
-#define TSMPC_DAMPING2 1e-6   /* lambda^2 of the damped pseudo-inverse, m^2 */
 #define TSMPC_DT 5e-6         /* s: the central difference of J along q' */
 
 static const double TOOL_ORIGIN[3] = {0.0, 0.0, 0.0};
@@ -58,13 +61,13 @@ static void jacobian_rate(const ArmParams *arm, const double q[NDOF], const doub
     }
 }
 
-/* y = (J J^T + lambda^2 I)^-1 b by a 3 x 3 Cholesky factorisation (SPD by the damping). */
-static void damped_solve(const double J[3 * NDOF], const double b[3], double y[3])
+/* y = (J J^T + rho I)^-1 b by a 3 x 3 Cholesky factorisation (SPD for rho > 0). */
+static void damped_solve(const double J[3 * NDOF], double rho, const double b[3], double y[3])
 {
     double A[3][3], L[3][3] = {{0.0}};
     for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) {
-            double sum = (r == c) ? TSMPC_DAMPING2 : 0.0;
+            double sum = (r == c) ? rho : 0.0;
             for (int j = 0; j < NDOF; ++j)
                 sum += J[NDOF * r + j] * J[NDOF * c + j];
             A[r][c] = sum;
@@ -127,7 +130,7 @@ static void tsmpc_command(Instance *inst, const Signals *s, int capture, Command
             sum += J[NDOF * r + j] * w[j];
         Jw[r] = u[r] - sum; /* v = w + J+ (u - J w): J+ u plus w's null-space part */
     }
-    damped_solve(J, Jw, y);
+    damped_solve(J, R(VR_tsmpc_rho), Jw, y);
     for (int i = 0; i < NDOF; ++i) {
         double sum = 0.0;
         for (int r = 0; r < 3; ++r)
