@@ -172,8 +172,6 @@ _FASTSMC_RELATIONS = (
              lambda v: v["L_min"] <= v["k0"] <= v["L_max"]),
     Relation("0 < mu < 1/beta0", ("mu", "beta0"), "{mu} < 1.0 / {beta0}",
              lambda v: v["mu"] < 1.0 / v["beta0"]),
-    # eq. 17's 0 < mu < 1/beta0 < 1: beta0 > 1.
-    Relation("beta0 > 1", ("beta0",), "{beta0} > 1.0", lambda v: v["beta0"] > 1.0),
 )
 
 
@@ -191,7 +189,8 @@ FASTSMC = Law(
     gains=(
         _gain("beta", 5.0, "1/s", "FASTSMC surface decay rate"),
         _gain("eps_phi", 3e-4, "1", "arctangent switching width", lo=1e-9, hi=10.0, strict=False),
-        _gain("beta0", 1.99, "1", "adaptive gain: beta0", lo=1e-3, hi=100.0, strict=False),
+        # eq. 17's 0 < mu < 1/beta0 < 1: beta0 > 1, a bound (mu beta0 < 1 is a relation below).
+        _gain("beta0", 1.99, "1", "adaptive gain: beta0 > 1 (eq. 17)", lo=1.0, hi=100.0),
         _gain("k0", 3.0, "1", "adaptive gain: L(0)", hi=1e5),
         _gain("r0", 3.0, "1", "adaptive gain: r0"),
         _gain("gamma", 5.0, "1", "adaptive gain: gamma", strict=False),

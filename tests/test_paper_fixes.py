@@ -13,7 +13,6 @@ from cycle_runner.fmus import build_fmu
 from cycle_runner.laws import LAWS as REGISTRY
 from cycle_runner.mpc import impedance_mpc_gains
 from cycle_runner.robot import two_link_arm
-from cycle_runner.scenario import ScenarioError, load_scenario
 from cycle_runner.variables import LAWS
 
 H = 1e-3
@@ -55,14 +54,14 @@ def test_beta0_above_one_is_checked_by_the_fmu():
         c.free()
 
 
-def test_beta0_above_one_is_checked_in_the_scenario(tmp_path):
+def test_beta0_above_one_is_checked_in_the_scenario(tmp_path, capsys):
+    from cycle_runner.cli import main
     src = (Path(__file__).resolve().parents[1] / "scenarios" / "two_link.yaml").read_text()
     f = tmp_path / "s.yaml"
-    f.write_text(src.replace("      beta0: 1.99", "      beta0: 0.95"))
-    with pytest.raises(ScenarioError) as e:
-        load_scenario(f)
-    msg = str(e.value)
-    assert "beta0" in msg and "beta0 > 1" in msg and msg.count("\n") == 0
+    f.write_text(src.replace("      beta0: 1.99", "      beta0: 1.0"))
+    assert main(["validate", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "fastsmc.beta0" in err and "(1, 100]" in err, err
 
 
 @pytest.mark.parametrize("horizon", [0, 1, 5, 40])

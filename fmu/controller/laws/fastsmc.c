@@ -18,7 +18,7 @@
  * r' = gamma |s| is a reading of eq. 21, printed r = gamma |s|: read literally, q = r0 + gamma |s|
  * would be a fixed function of s and the second adaptive layer would not exist
  * (docs/control-laws.md#fastsmc-adaptive-gain). eq. 17 needs 0 < mu < 1/beta0 < 1, so beta0 > 1
- * and mu beta0 < 1 are checked at initialisation (relations of cycle_runner/laws.py).
+ * (beta0's bound) and mu beta0 < 1 (a relation) are checked at initialisation (cycle_runner/laws.py).
  *
  * Fuzzy compensation P: inputs sigma and an estimate of sigma' that needs no
  * differentiation (-l1 |sigma|^(1/2) phi(sigma) + P of the previous step),
