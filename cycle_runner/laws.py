@@ -175,13 +175,22 @@ _FASTSMC_RELATIONS = (
 )
 
 
+def _fastsmc_parameters(controller, step: float, ndof: int) -> dict[str, object]:
+    """fastsmc_psi of every joint: the paper's psi is a constant diagonal matrix (eq. 10).
+    The scenario's gain `psi` is one number, meaning every joint; the FMU's parameter
+    fastsmc_psi[i] takes one value a joint (another tool may set them apart)."""
+    psi = float(controller.gains.get("psi", SHARED_GAINS[1].start))
+    return {"fastsmc_psi": np.full(ndof, psi)}
+
+
 FASTSMC = Law(
     name="fastsmc", code=3,
     summary="fuzzy adaptive super-twisting sliding mode, arctangent surface",
     gains=(
         _gain("beta", 5.0, "1/s", "FASTSMC surface decay rate"),
         _gain("eps_phi", 3e-4, "1", "arctangent switching width", lo=1e-9, hi=10.0, strict=False),
-        _gain("beta0", 1.99, "1", "adaptive gain: beta0", lo=1e-3, hi=100.0, strict=False),
+        # eq. 17's 0 < mu < 1/beta0 < 1: beta0 > 1, a bound (mu beta0 < 1 is a relation below).
+        _gain("beta0", 1.99, "1", "adaptive gain: beta0 > 1 (eq. 17)", lo=1.0, hi=100.0),
         _gain("k0", 3.0, "1", "adaptive gain: L(0)", hi=1e5),
         _gain("r0", 3.0, "1", "adaptive gain: r0"),
         _gain("gamma", 5.0, "1", "adaptive gain: gamma", strict=False),
@@ -199,6 +208,12 @@ FASTSMC = Law(
     ),
     disturbance="estimate", step_bound=_fastsmc_step, step_rule="(r0 + r_max) h <= 2",
     relations=_FASTSMC_RELATIONS,
+    joint_parameters=(
+        Variable("fastsmc_psi", "Real", "parameter", (), 1.0, "1",
+                 "FASTSMC surface scale psi_i, the diagonal of eq. 10's psi (from the gain psi)",
+                 min=1e-3, max=1e3),
+    ),
+    derive_parameters=_fastsmc_parameters,
 )
 
 
@@ -228,6 +243,48 @@ MPC = Law(
 )
 
 
+# ------------------------------------------------------------------ task-space impedance MPC
+
+def _tsmpc_parameters(controller, step: float, ndof: int) -> dict[str, object]:
+    """tsmpc_kx, tsmpc_dx: the first-move gains of eq. 35's horizon on the task-space
+    impedance error (cycle_runner.mpc.impedance_mpc_gains), one value a joint as MPC's."""
+    from .mpc import impedance_mpc_gains
+    g = {**{v.name: float(v.start) for v in TSMPC_GAINS}, **controller.gains}
+    kx, dx = impedance_mpc_gains(step, g["tsmpc_k"], g["tsmpc_d"], int(round(g["tsmpc_horizon"])))
+    return {"tsmpc_kx": np.full(ndof, kx), "tsmpc_dx": np.full(ndof, dx)}
+
+
+TSMPC_GAINS = (
+    _gain("tsmpc_k", 100.0, "1/s2", "task-space impedance stiffness K/M (eq. 36)", hi=1e8),
+    _gain("tsmpc_d", 20.0, "1/s", "task-space impedance damping D/M (eq. 36)", hi=1e5),
+    _gain("tsmpc_horizon", 5.0, "1", "horizon d of eq. 35 (steps, rounded)", strict=False, hi=1000.0),
+    _gain("tsmpc_rho", 0.01, "m2", "weight of the joint reference against the tool error (regulariser)",
+          lo=1e-9, hi=10.0, strict=False),
+)
+
+
+TSMPC = Law(
+    name="tsmpc", code=6,
+    summary="task-space impedance MPC of the tool point (eqs. 35-36), null space on the joint reference",
+    gains=TSMPC_GAINS,
+    disturbance="torque_residual",
+    # The task-space error under the held command is the double integrator of the PD law with
+    # (k_x, d_x) <= (tsmpc_k, tsmpc_d) (the horizon only lowers them): the PD bound on the
+    # one-step gains, with the loop margin.
+    step_bound=lambda g: LOOP_MARGIN * min(2.0 / g["tsmpc_d"], 2.0 * g["tsmpc_d"] / g["tsmpc_k"]),
+    step_rule="h <= 0.8 min(2 / tsmpc_d, 2 tsmpc_d / tsmpc_k)",
+    joint_parameters=(
+        Variable("tsmpc_kx", "Real", "parameter", (), 100.0, "1/s2",
+                 "task-space MPC position gain (computed from tsmpc_k, tsmpc_d, tsmpc_horizon)",
+                 min=0.0, max=1e8),
+        Variable("tsmpc_dx", "Real", "parameter", (), 20.0, "1/s",
+                 "task-space MPC velocity gain (computed from tsmpc_k, tsmpc_d, tsmpc_horizon)",
+                 min=0.0, max=1e6),
+    ),
+    derive_parameters=_tsmpc_parameters,
+)
+
+
 # The registry, in code order. A new law is one entry here (a Law(...) with its gains inside)
 # and its C file fmu/controller/laws/<name>.c.
 LAWS: dict[str, Law] = {law.name: law for law in (
@@ -243,6 +300,7 @@ LAWS: dict[str, Law] = {law.name: law for law in (
         # derived in fmu/controller/laws/pd.c); with the loop margin:
         step_bound=lambda g: LOOP_MARGIN * min(2.0 / g["pd_kd"], 2.0 * g["pd_kd"] / g["pd_kp"]),
         step_rule="h <= 0.8 min(2 / pd_kd, 2 pd_kd / pd_kp)"),
+    TSMPC,
 )}
 LAW_NAMES: tuple[str, ...] = tuple(LAWS)
 LAW_CODES: dict[str, int] = {law.name: law.code for law in LAWS.values()}
