@@ -477,9 +477,9 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
     else:
         from .metrics import push_variation_floor
         floor = push_variation_floor(run.pushes[:len(figs)], figs[0].tool_rms)
-        header = ("cycle", "push N", "tool RMS mm", "% of c1", "floor %", "tool max mm", "gap mm",
+        header = ("cycle", "push N", "F_hat N", "tool RMS mm", "% of c1", "floor %", "tool max mm", "gap mm",
                   "gap to ref mm", "joint RMS mrad", "enc@tool mm", "TV tau", "sat s")
-        table = [(str(f.cycle), f"{f.push:.2f}", f"{f.tool_rms * 1e3:.3f}",
+        table = [(str(f.cycle), f"{f.push:.2f}", f"{f.push_estimate:.2f}", f"{f.tool_rms * 1e3:.3f}",
                   f"{100 * f.tool_rms / figs[0].tool_rms:.1f}", f"{100 * fl / figs[0].tool_rms:.1f}",
                   f"{f.tool_max * 1e3:.3f}", f"{f.closure_gap * 1e3:.3f}",
                   f"{f.closure_to_reference * 1e3:.3f}", f"{f.joint_rms * 1e3:.3f}",
@@ -489,9 +489,11 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
         if run.corners:  # time to converge after the slowest corner (encoder side, 10 um)
             header = header + ("corner s",)
             table = [row + (f"{f.corner_settling_max:.2f}",) for row, f in zip(table, figs)]
-        _print_table(header, table, title=f"{scenario.name}: figures per cycle (floor: what the "
-                                          "push's change from the previous cycle leaves, "
+        _print_table(header, table, title=f"{scenario.name}: figures per cycle (F_hat: the controller's "
+                                          "push estimate along the push, mean over its plateau; floor: "
+                                          "what the push's change from the previous cycle leaves, "
                                           "as % of cycle 1)")
+        print(f"{tag}learning {scenario.cycle.learning}: {_sensors_text(scenario.cycle.learning)}")
         last = figs[-1]
         row = (label or scenario.controller.law, f"{last.tool_rms * 1e3:.3f}", f"{last.closure_gap * 1e3:.3f}")
         header = ("law", "last tool RMS mm", "last gap mm")
@@ -522,13 +524,21 @@ def _print_cycle(tag: str, entry: dict, n_cycles: int, joint_case: bool, took: f
     else:
         line = (f"{tag}cycle {f.cycle:2d}/{n_cycles}: tool RMS {f.tool_rms * 1e3:7.3f} mm, "
                 f"closure gap {f.closure_gap * 1e3:6.3f} mm, push {f.push:5.2f} N, "
-                f"sat {f.saturation_time:5.3f} s{took_s}")
+                f"sat {f.saturation_time:5.3f} s, F_hat {f.push_estimate:5.2f} N{took_s}")
     flags = [x for x in entry["flags"] if "correction is dropped" not in x]
     if flags:
         line += "; LOST CONTROL: " + "; ".join(flags)
     if entry.get("kept_previous"):
         line += "; worse than the last accepted cycle: the previous correction is kept"
     print(line, flush=True)
+
+
+def _sensors_text(learning: str) -> str:
+    """What the learning method needs beyond encoders and torque, for the run's summary."""
+    from .learning import LEARNERS
+    sensors = LEARNERS[learning].sensors
+    return ("needs the " + " and the ".join(f"{s} sensor" for s in sensors)) if sensors else \
+        "needs no sensor beyond the encoders and the torque command"
 
 
 def _joint_row(run, result, law: str):
@@ -563,7 +573,9 @@ def _finish(run, entries, run_dir, scenario, status: str, stopped: str | None,
     from .summary import plot_summary, write_summary
     figures = [e["figures"] for e in entries]
     k = len(entries)
+    from .learning import LEARNERS
     extra = {"law": scenario.controller.law, "learning": scenario.cycle.learning,
+             "sensors": list(LEARNERS[scenario.cycle.learning].sensors),
              "step": run.step, "pushes": run.pushes[:k].tolist(),
              "status": status, "stopped": stopped,
              "lost_control": [e["figures"].cycle for e in entries if e["flags"]],

@@ -1,8 +1,8 @@
 """The co-simulation master: steps the controller and the plant FMU through a cycle.
 
 Both FMUs are FMI 2.0 co-simulation instances loaded with fmpy's FMU2Slave.
-Connections are name for name: the controller's inputs ``q[i]``, ``dq[i]``
-read the plant outputs of the same name, the plant's ``tau[i]`` reads the
+Connections are name for name: the controller's inputs ``q[i]``, ``dq[i]``,
+``F_sensor[i]`` read the plant outputs of the same name, the plant's ``tau[i]`` reads the
 controller's. The reference and the contact force come from the runner.
 
 Coupling, per communication step from t_k to t_k + h:
@@ -268,7 +268,7 @@ class CoSimulation:
         # Value references, preallocated once; blocks are addressed by row.
         self._vr_plant_out = _contiguous([vr for b in self.plant_outputs for vr in plant.vrs(b)])
         self._vr_ctrl_out = _contiguous([vr for b in self.controller_outputs for vr in controller.vrs(b)])
-        self._vr_ctrl_meas = _contiguous(controller.vrs("q") + controller.vrs("dq"))
+        self._vr_ctrl_meas = _contiguous(controller.vrs("q") + controller.vrs("dq") + controller.vrs("F_sensor"))
         self._vr_ctrl_ref = _contiguous(controller.vrs("q_ref") + controller.vrs("dq_ref")
                                         + controller.vrs("ddq_ref"))
         self._vr_plant_tau = _contiguous(plant.vrs("tau"))
@@ -277,8 +277,8 @@ class CoSimulation:
         # Offsets of the columns the loop forwards between the FMUs.
         p_cols = self.columns(self.plant_outputs, plant)
         c_cols = self.columns(self.controller_outputs, controller)
-        if p_cols["q"].stop != p_cols["dq"].start:
-            raise ValueError("plant outputs q and dq must be adjacent")
+        if p_cols["q"].stop != p_cols["dq"].start or p_cols["dq"].stop != p_cols["F_sensor"].start:
+            raise ValueError("plant outputs q, dq and F_sensor must be adjacent")
         self._meas_offset = p_cols["q"].start
         self._tau_offset = c_cols["tau"].start
         self.plant_columns, self.controller_columns = p_cols, c_cols
@@ -379,7 +379,7 @@ class CoSimulation:
                 crow = cb + k * c_stride
                 status = set_c(cc, vr_meas, n_meas, prow + meas_off)
                 if status > 1:
-                    self._fail(c, "fmi2SetReal(q, dq)", t_c, status, k)
+                    self._fail(c, "fmi2SetReal(q, dq, F_sensor)", t_c, status, k)
                 status = set_c(cc, vr_ref, n_ref, rb + k * r_stride)
                 if status > 1:
                     self._fail(c, "fmi2SetReal(q_ref, dq_ref, ddq_ref)", t_c, status, k)

@@ -36,10 +36,10 @@ import numpy as np
 
 from . import __version__
 from .cosim import CoSimulation, CosimError, FMUInstance
-from .disturbances import contact_force_profile, cycle_push_magnitudes
+from .disturbances import contact_force_profile, cycle_push_magnitudes, cycle_torque_error_phases
 from .fmu_parameters import scenario_parameters
 from .fmus import build_fmu
-from .metrics import CycleFigures, corner_windows, cycle_figures
+from .metrics import CycleFigures, corner_windows, cycle_figures, push_estimate_along
 from .record import CycleRecord
 from .laws import LAWS
 from .learning import LEARNERS, CycleObservation, Learner, make_learner
@@ -198,6 +198,11 @@ class AssemblyRun:
             self.pushes = np.zeros(iterations)
             self.force_shape = np.zeros((N, 3))
 
+        te = s.disturbances.torque_error
+        # seeded apart from the torque noise (noise_seed + cycle) and the push (contact.seed)
+        self.torque_error_phases = cycle_torque_error_phases(te.period, iterations,
+                                                             s.disturbances.noise_seed + 5000,
+                                                             te.random_phase)
         self.fmus = {k: build_fmu(k, n) for k in ("plant", "controller")}
         self.plant = FMUInstance(self.fmus["plant"], "plant")
         self.controller = FMUInstance(self.fmus["controller"], "controller")
@@ -313,7 +318,7 @@ class AssemblyRun:
         plant_cols, ctrl_cols = self.sim.plant_columns, self.sim.controller_columns
         # Record signal <- controller output (the adaptive gain L is the FMU's "gain").
         controller_signals = {"tau": "tau", "sigma": "sigma", "adaptive_gain": "adaptive_gain", "fuzzy": "fuzzy",
-                              "disturbance": "disturbance"}
+                              "disturbance": "disturbance", "F_hat": "F_hat"}
         # A closed cycle is periodic (its row N is row 0); an open reference holds its last row.
         ref_idx = (np.arange(rows) % self.steps if self.closed
                    else np.minimum(np.arange(rows), self.steps - 1))
@@ -342,9 +347,10 @@ class AssemblyRun:
         scenario's own reference (before any learned correction), the error the task is about."""
         k = rec.rows - 1  # steps: the end row starts none
         q_ref = rec.q_ref[:k] if self.closed else self.predeflected.q[:k]
-        return cycle_figures(cycle, rec.tool, rec.tool_ref, rec.q[:k], q_ref,
-                             self.jacobians[:k], rec.tau[:k], rec.saturated[:k], correction.q,
-                             self.step, push, min(self.closure_row, k), self.corners, completed)
+        figures = cycle_figures(cycle, rec.tool, rec.tool_ref, rec.q[:k], q_ref,
+                                self.jacobians[:k], rec.tau[:k], rec.saturated[:k], correction.q,
+                                self.step, push, min(self.closure_row, k), self.corners, completed)
+        return replace(figures, push_estimate=push_estimate_along(rec.F_hat[:k], rec.F_contact[:k]))
 
     # ------------------------------------------------------------------ the run
 
@@ -394,7 +400,8 @@ class AssemblyRun:
         error = None
         # Every cycle starts from the same plant state; its torque noise is drawn afresh.
         self.sim.restart_plant()
-        self.plant.set_parameters({"noise_seed": self.scenario.disturbances.noise_seed + cycle})
+        self.plant.set_parameters({"noise_seed": self.scenario.disturbances.noise_seed + cycle,
+                                   "torque_error_phase": float(self.torque_error_phases[i])})
         try:
             steps_done, why = self._run_checked(block, force, self.plant_block, self.ctrl_block,
                                                 restart=False)

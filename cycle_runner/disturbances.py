@@ -42,3 +42,11 @@ def cycle_push_magnitudes(nominal: float = 20.0, variation: float = 2.0, cycles:
     """Per-cycle push magnitude, nominal + U(-variation, variation) from default_rng(seed). -> (cycles,) N."""
     rng = np.random.default_rng(seed)
     return nominal + rng.uniform(-variation, variation, int(cycles))
+
+
+def cycle_torque_error_phases(period: float, cycles: int, seed: int, random_phase: bool) -> np.ndarray:
+    """Per-cycle time shift of the torque error p(t + phi_k): U(0, period) from
+    default_rng(seed) when random_phase, else 0 (the error repeats every cycle). -> (cycles,) s."""
+    if not random_phase:
+        return np.zeros(int(cycles))
+    return np.random.default_rng(seed).uniform(0.0, float(period), int(cycles))

@@ -121,10 +121,11 @@ class EcosSystem:
         self.sim = None
         structure.add_model("plant", str(plant.path))
         structure.add_model("controller", str(controller.path))
-        for base_out, base_in, src, dst in (("q", "q", "plant", "controller"),
-                                            ("dq", "dq", "plant", "controller"),
-                                            ("tau", "tau", "controller", "plant")):
-            for i in range(1, n + 1):
+        for base_out, base_in, src, dst, size in (("q", "q", "plant", "controller", n),
+                                                  ("dq", "dq", "plant", "controller", n),
+                                                  ("F_sensor", "F_sensor", "plant", "controller", 3),
+                                                  ("tau", "tau", "controller", "plant", n)):
+            for i in range(1, size + 1):
                 structure.make_real_connection(f"{src}::{base_out}[{i}]", f"{dst}::{base_in}[{i}]")
         self.sim = EcosSimulation(structure=structure, step_size=self.step)
         self._handle = self.sim.sim

@@ -28,7 +28,8 @@ def plant_parameters(arm: ArmModel, q0: np.ndarray, *, substeps: int = 4,
                      torque_error_period: float = 2.0, torque_error_width: float = 0.5,
                      torque_noise: float = 0.0, noise_seed: int = 1, encoder_counts: int = 0,
                      contact_link: int | None = None,
-                     contact_point: np.ndarray | None = None) -> dict[str, object]:
+                     contact_point: np.ndarray | None = None, force_sensor_noise: float = 0.0,
+                     force_sensor_bias: np.ndarray | None = None) -> dict[str, object]:
     """Parameters of the plant FMU for the true arm `arm`, starting at rest at q0."""
     p = arm_parameters(arm)
     p.update({
@@ -41,17 +42,25 @@ def plant_parameters(arm: ArmModel, q0: np.ndarray, *, substeps: int = 4,
         "torque_error_amplitude": torque_error_amplitude, "torque_error_shape": int(torque_error_shape),
         "torque_error_period": torque_error_period, "torque_error_width": torque_error_width,
         "torque_noise": torque_noise, "noise_seed": int(noise_seed),
-        "encoder_counts": int(encoder_counts),
+        "encoder_counts": int(encoder_counts), "force_sensor_noise": float(force_sensor_noise),
+        "force_sensor_bias": np.zeros(3) if force_sensor_bias is None else np.asarray(force_sensor_bias, float),
     })
     return p
 
 
-def controller_parameters(nominal: ArmModel, law: int, gains: dict[str, float]) -> dict[str, object]:
-    """Parameters of the controller FMU: the nominal arm, the law and its gains."""
+def controller_parameters(nominal: ArmModel, law: int, gains: dict[str, float],
+                          push: dict[str, object] | None = None) -> dict[str, object]:
+    """Parameters of the controller FMU: the nominal arm, the law and its gains, and the push
+    observer's (push: push_compensation, contact_link, contact_point, ...; the nominal joint
+    stiffness always). A rigid arm is not pre-deflected: its compensation is off."""
     p = arm_parameters(nominal)
     p["tau_max"] = nominal.tau_max
+    p["stiffness"] = nominal.stiffness
     p["law"] = int(law)
     p.update(gains)
+    p.update(push or {})
+    if nominal.rigid:
+        p["push_compensation"] = 0
     return p
 
 
@@ -67,7 +76,11 @@ def scenario_parameters(scenario: "Scenario", true_arm: ArmModel,
         torque_error_period=te.period, torque_error_width=te.width,
         torque_noise=d.torque_noise, noise_seed=d.noise_seed, encoder_counts=d.encoder_counts,
         contact_link=contact.link if contact else None,
-        contact_point=np.asarray(contact.point) if contact else None)
+        contact_point=np.asarray(contact.point) if contact else None,
+        force_sensor_noise=s.cycle.force_sensor_noise, force_sensor_bias=np.asarray(s.cycle.force_sensor_bias))
     from .laws import LAWS
+    from .learning import LEARNERS
     gains = LAWS[s.controller.law].fmu_gains(s.controller, s.cosim.step, s.robot.ndof)
-    return plant, controller_parameters(s.robot, s.controller.law_code, gains)
+    push: dict[str, object] = {"contact_link": plant["contact_link"], "contact_point": plant["contact_point"],
+                               **LEARNERS[s.cycle.learning].controller_parameters}
+    return plant, controller_parameters(s.robot, s.controller.law_code, gains, push)

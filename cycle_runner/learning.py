@@ -15,7 +15,9 @@ joint map is a damped least-squares inverse whose gain is bounded near singular
 poses, and the ILC's change of correction per cycle is bounded.
 
 The methods are declared once, in LEARNERS (name, class, the scenario `cycle.*`
-fields it takes, whether it needs the tool position sensor, a one-line summary);
+fields it takes, whether it needs the tool position sensor, a one-line summary, whether
+it needs the force sensor and the controller FMU parameters it sets: the `online*` and
+`sensor*` methods switch on the controller's in-cycle push compensation);
 scenario validation, the CLI's --learning choices and its --help follow from it.
 Adding a method is one Learner class plus one LEARNERS line.
 """
@@ -31,6 +33,7 @@ import numpy as np
 from cycle_runner.robot import ArmModel, point_jacobian, tool_pitch_jacobian
 from cycle_runner.stiffness import estimate_contact_force, stiffness_correction
 from cycle_runner.trajectory import JointOffset, JointReference, lowpass, shift
+from cycle_runner.variables import PUSH_COMPENSATION
 
 
 @dataclass(frozen=True)
@@ -296,6 +299,34 @@ class StiffnessThenIlc(Learner):
         self._u_s = np.array(state["u_s"], float) if "u_s" in state else None
 
 
+class OnlineCompensation(NoLearning):
+    """No correction between cycles: the controller FMU estimates the push while it happens
+    (its torque-residual observer) and pre-deflects the reference at once by -K^-1 J^T F_hat
+    (fmu/controller/push_observer.c, docs/learning.md#online)."""
+
+    name = "online"
+
+
+class OnlineThenIlc(IlcLearner):
+    """The online compensation inside the cycle, ILC between cycles on what is left: what
+    repeats (the torque error's share of F_hat, the model error, the filter's lag), not the
+    push, which the compensation has already taken out."""
+
+    name = "online+ilc"
+
+
+class SensorCompensation(NoLearning):
+    """As `online`, with F_hat from the force sensor at the contact point instead of the observer."""
+
+    name = "sensor"
+
+
+class SensorThenIlc(IlcLearner):
+    """As `online+ilc`, with F_hat from the force sensor."""
+
+    name = "sensor+ilc"
+
+
 @dataclass(frozen=True)
 class LearnerSpec:
     """One learning method as the scenario, the CLI and the cycle loop see it.
@@ -304,7 +335,10 @@ class LearnerSpec:
     `cycle` section: params maps each constructor keyword to its field path under `cycle.`
     (e.g. "gain" -> "ilc.gain"). needs_tool_sensor: the method learns from the measured tool
     position (cycle.tool_sensor_noise applies to it); the others use only encoders, torques
-    and the controller's disturbance estimate.
+    and the controller's disturbance estimate. needs_force_sensor: the controller reads the
+    force sensor at the contact point (cycle.force_sensor_noise, force_sensor_bias apply).
+    controller_parameters: the controller FMU parameters the method sets (its in-cycle
+    push compensation, variables.PUSH_COMPENSATION).
     """
 
     name: str
@@ -312,9 +346,18 @@ class LearnerSpec:
     params: Mapping[str, str] = field(default_factory=dict)
     needs_tool_sensor: bool = False
     summary: str = ""
+    needs_force_sensor: bool = False
+    controller_parameters: Mapping[str, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", MappingProxyType(dict(self.params)))
+        object.__setattr__(self, "controller_parameters", MappingProxyType(dict(self.controller_parameters)))
+
+    @property
+    def sensors(self) -> tuple[str, ...]:
+        """The sensors beyond encoders and torque the method needs: "tool position", "force"."""
+        return tuple(s for s, needed in (("tool position", self.needs_tool_sensor),
+                                         ("force", self.needs_force_sensor)) if needed)
 
     @property
     def scenario_fields(self) -> tuple[str, ...]:
@@ -333,6 +376,9 @@ class LearnerSpec:
 
 
 _ILC_PARAMS = {"gain": "ilc.gain", "lead": "ilc.lead", "cutoff": "ilc.q_cutoff"}
+# The sensor's reading does not depend on the compensation, so its filter may be faster than the
+# observer's loop allows (200 against 60 rad/s: the push's 0.4 s ramps are followed closely).
+_SENSOR_COMPENSATION = {"push_compensation": PUSH_COMPENSATION["sensor"], "push_filter_bandwidth": 200.0}
 
 LEARNERS: dict[str, LearnerSpec] = {spec.name: spec for spec in (
     LearnerSpec("none", NoLearning, {}, False, "no correction: every cycle runs the same reference"),
@@ -342,6 +388,20 @@ LEARNERS: dict[str, LearnerSpec] = {spec.name: spec for spec in (
                 "iterative learning: the tool error, in joints, added to the reference"),
     LearnerSpec("stiffness+ilc", StiffnessThenIlc, _ILC_PARAMS, True,
                 "the stiffness correction once after cycle 1, then ILC on what is left"),
+    LearnerSpec("online", OnlineCompensation, {}, False,
+                "the push estimated in the cycle by the controller's observer, compensated at once",
+                controller_parameters={"push_compensation": PUSH_COMPENSATION["observer"]}),
+    LearnerSpec("online+ilc", OnlineThenIlc, _ILC_PARAMS, True,
+                "online compensation in the cycle, ILC between cycles on what repeats",
+                controller_parameters={"push_compensation": PUSH_COMPENSATION["observer"]}),
+    LearnerSpec("sensor", SensorCompensation, {}, False,
+                "the push read by a force sensor at the contact point, compensated at once",
+                needs_force_sensor=True,
+                controller_parameters=_SENSOR_COMPENSATION),
+    LearnerSpec("sensor+ilc", SensorThenIlc, _ILC_PARAMS, True,
+                "force-sensor compensation in the cycle, ILC between cycles on what repeats",
+                needs_force_sensor=True,
+                controller_parameters=_SENSOR_COMPENSATION),
 )}
 LEARNING_METHODS: tuple[str, ...] = tuple(LEARNERS)
 
@@ -354,6 +414,8 @@ def learning_methods_text(indent: str = "  ") -> str:
     for s in LEARNERS.values():
         lines.append(f"{indent}{s.name:<{width}}  {s.summary}")
         needs = "needs the tool position sensor" if s.needs_tool_sensor else "no tool sensor"
+        if s.needs_force_sensor:
+            needs += ("; needs the force sensor" if s.needs_tool_sensor else ", needs the force sensor")
         reads = "; reads " + ", ".join(s.scenario_fields) if s.params else ""
         lines.append(f"{indent}{'':<{width}}  ({needs}{reads})")
     return "\n".join(lines)

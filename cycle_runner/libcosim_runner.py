@@ -136,6 +136,7 @@ class LibcosimSystem:
         for base_out, base_in, src, dst, m_src, m_dst in (
                 ("q", "q", self.i_plant, self.i_ctrl, mp, mc),
                 ("dq", "dq", self.i_plant, self.i_ctrl, mp, mc),
+                ("F_sensor", "F_sensor", self.i_plant, self.i_ctrl, mp, mc),
                 ("tau", "tau", self.i_ctrl, self.i_plant, mc, mp)):
             for vr_out, vr_in in zip(m_src.vrs(base_out), m_dst.vrs(base_in), strict=True):
                 if ex.connect_real_variables(src, vr_out, dst, vr_in) != 0:

@@ -365,6 +365,15 @@ def encode_contact_force(c: CycleFrame) -> ColumnMessages:
     return ColumnMessages(c.log_times[rows], Columns(tmpl, cols))
 
 
+def encode_push_estimate(c: CycleFrame) -> ColumnMessages:
+    """The controller's push estimate F_hat, as /contact/force gives the true push."""
+    rows = c.numeric_rows
+    force = c.rec.F_hat[rows]
+    tmpl = "{" + _STAMP + ',"frame_id":"base","force":' + _XYZ + ',"norm":%s}'
+    cols = _stamp_columns(c, rows) + list(force.T) + [np.linalg.norm(force, axis=1)]
+    return ColumnMessages(c.log_times[rows], Columns(tmpl, cols))
+
+
 def encode_controller(c: CycleFrame) -> ColumnMessages:
     rec, rows = c.rec, c.numeric_rows
     joint = ('{"name":"%s",' + ",".join('"%s":%%%%s' % k for k, _ in CONTROLLER_FIELDS)
@@ -606,6 +615,7 @@ TOPIC_TABLE: tuple[Topic, ...] = (
     Topic("/joint_states", "cycle_runner.JointStates", encode_joint_states, _JOINT_READS, "numeric"),
     Topic("/tool/error", "cycle_runner.ToolError", encode_tool_error, ("t", "tool", "tool_ref"), "numeric"),
     Topic("/contact/force", "cycle_runner.ContactForce", encode_contact_force, ("t", "F_contact"), "numeric"),
+    Topic("/contact/force_estimate", "cycle_runner.ContactForce", encode_push_estimate, ("t", "F_hat"), "numeric"),
     Topic("/controller", "cycle_runner.Controller", encode_controller,
           ("t", "sigma", "adaptive_gain", "fuzzy", "disturbance", "tau", "saturated"), "numeric"),
     Topic("/tf", "foxglove.FrameTransforms", encode_tf, ("t", "q_link"), "scene"),

@@ -131,6 +131,7 @@ class CycleFigures:
                                 # encoder-side error at the tool back below 10 um
     completed: bool = True
     corner_settling: tuple[float, ...] = ()  # s, time to converge after each corner
+    push_estimate: float = 0.0  # N, the controller's F_hat along the push, mean over its full window
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -161,6 +162,18 @@ def cycle_figures(cycle: int, tool: np.ndarray, tool_ref: np.ndarray, q: np.ndar
         push=float(push), corner_settling_max=max((x for x in settling if x == x), default=0.0),
         completed=completed,
         corner_settling=settling)
+
+
+def push_estimate_along(F_hat: np.ndarray, F_contact: np.ndarray, full: float = 0.99) -> float:
+    """The push estimate beside the true push: the mean of F_hat . F / |F| over the samples
+    where |F| >= full * max |F| (the push's plateau), N; 0 without a push.
+    F_hat, F_contact (N, 3) N -> float."""
+    F = np.asarray(F_contact, float)
+    norm = np.linalg.norm(F, axis=1)
+    if not norm.size or norm.max() <= 0.0:
+        return 0.0
+    on = norm >= full * norm.max()
+    return float(np.mean(np.einsum("ki,ki->k", np.asarray(F_hat, float)[on], F[on]) / norm[on]))
 
 
 def push_variation_floor(pushes: np.ndarray, first_tool_rms: float) -> np.ndarray:

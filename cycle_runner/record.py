@@ -9,7 +9,7 @@ cycle.AssemblyRun.record copies them, with the reference and the push, into a Cy
 - state signals (q, dq, q_link, dq_link, tool, energy): the plant's output row k, the state
   at t_k;
 - step signals: the controller's outputs of step k (tau, sigma, adaptive_gain, fuzzy,
-  disturbance) and what the plant applied over step k (tau_applied, saturated), which the
+  disturbance, F_hat) and what the plant applied over step k (tau_applied, saturated), which the
   plant reports in its output row k + 1; so sat(tau[k]) == tau_applied[k] (under Gauss-Seidel
   coupling; under Jacobi the plant applies the previous step's command, tau_applied[k] =
   sat(tau[k - 1]));
@@ -63,6 +63,7 @@ class CycleRecord:
     fuzzy: np.ndarray = _signal("n", "fuzzy compensation P")
     disturbance: np.ndarray = _signal("n", "controller's disturbance estimate, joint torque")
     F_contact: np.ndarray = _signal("3", "human contact force, world frame")
+    F_hat: np.ndarray = _signal("3", "controller's push estimate of step k (filtered), world frame")
     saturated: np.ndarray = _signal("n", "the joint's torque hit its limit over step k", bool)
     energy: np.ndarray = _signal("t", "plant total energy")
     rows: int = 0

@@ -116,6 +116,7 @@ class TorqueError:
     shape: str = "sine"         # key of variables.TORQUE_ERROR_SHAPES
     period: float = 2.0         # s
     width: float = 0.5          # s, pulse width of sin2_pulse
+    random_phase: bool = False  # p(t + phi_k), phi_k ~ U(0, period) drawn per cycle: nothing repeats
 
     @property
     def shape_code(self) -> int:
@@ -265,6 +266,8 @@ class Cycle:
     learning: str = "none"
     ilc: Ilc = Ilc()
     tool_sensor_noise: float = 0.0      # m, standard deviation
+    force_sensor_noise: float = 0.0     # N, standard deviation per sample and axis (methods sensor*)
+    force_sensor_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)   # N, base frame
 
 
 @dataclass(frozen=True)
@@ -925,11 +928,12 @@ def _read_uncertainty(at: _At) -> Uncertainty:
 def _read_disturbances(at: _At, n: int, tool_point: tuple, period: float, tau_max: Sequence[float]) -> Disturbances:
     f = _Fields(at, ("torque_error", "torque_noise", "noise_seed", "encoder_counts", "contact"))
     te_at = _section(f, "torque_error")
-    g = _Fields(te_at, ("amplitude", "shape", "period", "width"))
+    g = _Fields(te_at, ("amplitude", "shape", "period", "width", "random_phase"))
     te = TorqueError(amplitude=g.get("amplitude", _Num(0, 1), 0.2),
                      shape=g.get("shape", _Choice(tuple(TORQUE_ERROR_SHAPES), "torque error shape"), "sine"),
                      period=g.get("period", _Num(0, lo_open=True, unit="s"), 2.0),
-                     width=g.get("width", _Num(0, lo_open=True, unit="s"), 0.5))
+                     width=g.get("width", _Num(0, lo_open=True, unit="s"), 0.5),
+                     random_phase=g.get("random_phase", _Bool(), False))
     if te.shape == "sin2_pulse" and te.width > te.period:
         (g.sub("width") if g.has("width") else g.sub("period")).fail(
             f"pulse width {_fmt(te.width)} s exceeds the period {_fmt(te.period)} s", "width <= period")
@@ -1232,7 +1236,8 @@ def _read_cosim(at: _At) -> Cosim:
 
 
 def _read_cycle(at: _At, step: float, period: float) -> Cycle:
-    f = _Fields(at, ("iterations", "learning", "ilc", "tool_sensor_noise"))
+    f = _Fields(at, ("iterations", "learning", "ilc", "tool_sensor_noise", "force_sensor_noise",
+                     "force_sensor_bias"))
     i_at = _section(f, "ilc")
     g = _Fields(i_at, ("gain", "lead", "q_cutoff"))
     nyquist = 0.5 / step
@@ -1246,7 +1251,12 @@ def _read_cycle(at: _At, step: float, period: float) -> Cycle:
             f"{_fmt(LIMITS.simulated_time)} s", f"at most {int(LIMITS.simulated_time // period)} cycles of this length")
     return Cycle(iterations=iterations,
                  learning=f.get("learning", _Choice(LEARNING, "learning method"), "none"), ilc=ilc,
-                 tool_sensor_noise=f.get("tool_sensor_noise", _Num(0, 0.1, unit="m"), 0.0))
+                 tool_sensor_noise=f.get("tool_sensor_noise", _Num(0, 0.1, unit="m"), 0.0),
+                 force_sensor_noise=f.get("force_sensor_noise", _Num(0, 100.0, unit="N"), 0.0),
+                 force_sensor_bias=tuple(f.get("force_sensor_bias",
+                                               _Vec(_Num(-100.0, 100.0, unit="N"), 3,
+                                                    desc="a list of 3 numbers [x, y, z] (N)"),
+                                               (0.0, 0.0, 0.0))))
 
 
 def _read_logging(at: _At, step: float) -> Logging:

@@ -30,6 +30,10 @@ INT_MIN, INT_MAX = -2**31, 2**31 - 1  # the C int of fmi2Integer
 # Torque-error shapes of the plant FMU, as the Integer parameter `torque_error_shape`.
 TORQUE_ERROR_SHAPES = {"none": 0, "sine": 1, "sin2_pulse": 2}
 
+# What the controller pre-deflects its reference by, as the Integer parameter `push_compensation`
+# (fmu/controller/push_observer.c, docs/learning.md#online).
+PUSH_COMPENSATION = {"none": 0, "observer": 1, "sensor": 2}
+
 
 @dataclass(frozen=True)
 class Variable:
@@ -431,12 +435,26 @@ def plant_variables(n: int) -> ModelVariables:
         Variable("noise_seed", "Integer", "parameter", (), 1, "",
                  "seed of the torque noise; tunable: a new value reseeds it at the next step",
                  tunable=True, min=INT_MIN, max=INT_MAX),
+        # the force sensor at the contact point (docs/model.md#force-sensor); its noise has its
+        # own generator, seeded from noise_seed, so the torque noise stays the same with it
+        Variable("force_sensor_noise", "Real", "parameter", (), 0.0, "N",
+                 "standard deviation of the force sensor's noise per sample and axis", min=0.0, max=1e3),
+        Variable("force_sensor_bias", "Real", "parameter", (3,), 0.0, "N", "the force sensor's bias",
+                 min=-1e3, max=1e3),
+        # a time shift of p(t), so that the torque error need not repeat from cycle to cycle
+        Variable("torque_error_phase", "Real", "parameter", (), 0.0, "s",
+                 "time shift of the torque error: p(t + phase); tunable, e.g. a new one each cycle",
+                 tunable=True, min=-1e4, max=1e4),
         # inputs: far beyond any arm, so that only a broken master sends more
         Variable("tau", "Real", "input", (n,), 0.0, "N.m", "commanded motor torque", min=-1e6, max=1e6),
         Variable("F_contact", "Real", "input", (3,), 0.0, "N", "contact force in the base frame",
                  min=-1e5, max=1e5),
         Variable("q", "Real", "output", (n,), None, "rad", "motor-side angle (encoder)"),
         Variable("dq", "Real", "output", (n,), None, "rad/s", "motor-side velocity"),
+        # right after q, dq: the master forwards the three to the controller as one block
+        Variable("F_sensor", "Real", "output", (3,), None, "N",
+                 "the force sensor's reading of F_contact (base frame): the force held over the "
+                 "last step, plus bias and noise"),
         Variable("q_link", "Real", "output", (n,), None, "rad", "link angle"),
         Variable("dq_link", "Real", "output", (n,), None, "rad/s", "link velocity"),
         Variable("tool", "Real", "output", (3,), None, "m", "true tool position in the base frame"),
@@ -455,12 +473,43 @@ _SPEED_IN = 1e4      # rad/s
 _ACCEL_IN = 1e6      # rad/s2
 
 
+def push_observer_variables(n: int) -> list[Variable]:
+    """The controller's push observer and compensation (fmu/controller/push_observer.c)."""
+    return [
+        Variable("push_compensation", "Integer", "parameter", (), PUSH_COMPENSATION["none"], "",
+                 "pre-deflect the reference by -K^-1 J^T F_hat: 0 no, 1 F from the observer, "
+                 "2 F from the force sensor input F_sensor",
+                 min=min(PUSH_COMPENSATION.values()), max=max(PUSH_COMPENSATION.values())),
+        # 1/s to 1e4 rad/s: from slower than any push to the 1 ms step's Nyquist rate and beyond;
+        # both updates are exact for held inputs, so no step bound follows
+        Variable("push_observer_bandwidth", "Real", "parameter", (), 100.0, "rad/s",
+                 "bandwidth of the torque-residual observer of the joint disturbance", min=1.0, max=1e4),
+        Variable("push_filter_bandwidth", "Real", "parameter", (), 60.0, "rad/s",
+                 "bandwidth of the critically damped filter giving F_hat, F_hat', F_hat''",
+                 min=1.0, max=1e4),
+        Variable("push_damping", "Real", "parameter", (), 1e-3, "1",
+                 "damped least squares of the force: mu^2 = push_damping trace(J K^-1 J^T)",
+                 min=0.0, max=1.0),
+        Variable("push_direction", "Real", "parameter", (3,), 0.0, "1",
+                 "the push's direction where it is known (base frame, normalised): only its magnitude "
+                 "is estimated; 0 0 0: unknown, all three components estimated", min=-1.0, max=1.0),
+        # the nominal joint stiffness K and the contact point, as the plant has them
+        Variable("stiffness", "Real", "parameter", (n,), 300.0, "N.m/rad", "nominal joint stiffness k_theta",
+                 min=1.0, max=1e7),
+        Variable("contact_link", "Integer", "parameter", (), n, "", "link (1..n) the push acts on",
+                 min=1, max=n),
+        Variable("contact_point", "Real", "parameter", (3,), 0.0, "m", "contact point in frame contact_link",
+                 min=-LENGTH, max=LENGTH),
+    ]
+
+
 def controller_variables(n: int) -> ModelVariables:
     """Trajectory controller: the laws of cycle_runner.laws, their shared and own gains."""
     from .laws import controller_relations, law_variables
     v = _arm_parameters(n) + law_variables(n) + [
         Variable("tau_max", "Real", "parameter", (n,), 1e3, "N.m", "torque limit the MPC saturates at",
                  min=0.0, max=1e6, min_exclusive=True),
+        *push_observer_variables(n),
         Variable("q", "Real", "input", (n,), 0.0, "rad", "measured joint angle (motor side)",
                  min=-_ANGLE_IN, max=_ANGLE_IN),
         Variable("dq", "Real", "input", (n,), 0.0, "rad/s", "measured joint velocity", min=-_SPEED_IN, max=_SPEED_IN),
@@ -469,11 +518,16 @@ def controller_variables(n: int) -> ModelVariables:
                  min=-_SPEED_IN, max=_SPEED_IN),
         Variable("ddq_ref", "Real", "input", (n,), 0.0, "rad/s2", "reference acceleration q_d''",
                  min=-_ACCEL_IN, max=_ACCEL_IN),
+        Variable("F_sensor", "Real", "input", (3,), 0.0, "N",
+                 "force sensor reading at the contact point, base frame (push_compensation = 2)",
+                 min=-1e5, max=1e5),
         Variable("tau", "Real", "output", (n,), None, "N.m", "commanded torque"),
         Variable("sigma", "Real", "output", (n,), None, "1/s", "sliding variable"),
         Variable("adaptive_gain", "Real", "output", (n,), None, "1", "adaptive gain L (FASTSMC)"),
         Variable("fuzzy", "Real", "output", (n,), None, "1/s2", "fuzzy compensation P"),
         Variable("disturbance", "Real", "output", (n,), None, "N.m", "disturbance estimate in joint torque"),
+        Variable("F_hat", "Real", "output", (3,), None, "N",
+                 "the push estimate the reference is pre-deflected for (filtered), base frame"),
     ]
     return ModelVariables("CycleRunnerController", f"{n}-DOF sliding-mode trajectory controller", n, tuple(v),
                           controller_relations())

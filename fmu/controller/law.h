@@ -66,6 +66,22 @@ static inline double clamp(double x, double lo, double hi)
     return x < lo ? lo : (x > hi ? hi : x);
 }
 
+/* ---- the push observer and its compensation (push_observer.c) ---- */
+
+/* Its constants from the parameters, its states zeroed (after the nominal arm is read). */
+void push_observer_derive(Instance *inst);
+/* The reference the law tracks: q_ref and its derivatives pre-deflected by -K^-1 J^T F_hat
+ * (unchanged with push_compensation = 0); keeps J(q_ref) for the state update. */
+void push_observer_reference(Instance *inst, const double q_ref[NDOF], const double dq_ref[NDOF],
+                             const double ddq_ref[NDOF], double q_d[NDOF], double dq_d[NDOF],
+                             double ddq_d[NDOF]);
+/* Reads the measurements of this evaluation and the torque the law commands. */
+void push_observer_measure(Instance *inst, const Signals *s, const double tau[NDOF]);
+/* Advances the observer and the force filter over [t, t + h]. */
+void push_observer_advance(ModelData *m, double h);
+/* 1 if a restored state's observer block is consistent with the parameters, else logs, 0. */
+int push_observer_check_state(Instance *inst);
+
 /* Checks a restored FMU state (called by the FMI layer after fmi2SetFMUstate /
  * fmi2DeSerializeFMUstate): 1 if consistent, else log_error and 0. */
 int model_check_state(Instance *inst);

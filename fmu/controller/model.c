@@ -77,6 +77,7 @@ static void derive(Instance *inst)
     m->psi = R(VR_psi);
     m->inv_psi = 1.0 / m->psi;
     m->filter_tau = R(VR_filter_tau);
+    push_observer_derive(inst);
     LAW_TABLE[m->law]->derive(inst);
 }
 
@@ -113,16 +114,17 @@ static fmi2Status evaluate(Instance *inst, int capture)
     const LawOps *law = LAW_TABLE[m->law];
     Signals s;
     Command out;
-    double chol[NDOF * NDOF], zero[NDOF];
+    double chol[NDOF * NDOF], zero[NDOF], q_d[NDOF], dq_d[NDOF];
 
+    /* the reference the law tracks: q_ref, pre-deflected for the estimated push */
+    push_observer_reference(inst, &R(VR_q_ref), &R(VR_dq_ref), &R(VR_ddq_ref), q_d, dq_d, s.ddq_ref);
     for (int i = 0; i < NDOF; ++i) {
         s.q[i] = R(VR_q + i);
         s.dq[i] = R(VR_dq + i);
         zero[i] = 0.0;
-        s.e[i] = s.q[i] - R(VR_q_ref + i);
-        s.de[i] = s.dq[i] - R(VR_dq_ref + i);
+        s.e[i] = s.q[i] - q_d[i];
+        s.de[i] = s.dq[i] - dq_d[i];
         s.theta[i] = s.de[i] + m->lambda * s.e[i];
-        s.ddq_ref[i] = R(VR_ddq_ref + i);
     }
     arm_mass_matrix(&m->arm, s.q, s.M0);
     for (int i = 0; i < NDOF; ++i)
@@ -138,6 +140,7 @@ static fmi2Status evaluate(Instance *inst, int capture)
 
     memset(&out, 0, sizeof out);
     law->command(inst, &s, capture, &out);
+    push_observer_measure(inst, &s, out.tau);
 
     const int estimates = LAW_ESTIMATES_DISTURBANCE[m->law];
     int finite = 1;
@@ -149,6 +152,10 @@ static fmi2Status evaluate(Instance *inst, int capture)
         R(VR_fuzzy + i) = out.fuzzy[i];
         R(VR_disturbance + i) = d;
         finite &= isfinite(out.tau[i]) && isfinite(d) && isfinite(out.sigma[i]);
+    }
+    for (int k = 0; k < 3; ++k) {
+        R(VR_F_hat + k) = m->push.F[k];
+        finite &= isfinite(m->push.F[k]);
     }
     if (!finite) {
         log_error(inst, "controller output is not finite at t = %g (inputs q, dq, q_ref, "
@@ -195,6 +202,7 @@ fmi2Status model_do_step(Instance *inst, double t, double h)
     m->started = 1;
     if (law->advance != NULL)
         law->advance(m, h);
+    push_observer_advance(m, h);
     return fmi2OK;
 }
 
@@ -236,6 +244,8 @@ int model_check_state(Instance *inst)
         {"stsmc", offsetof(ModelData, stsmc), sizeof(StsmcData)},
         {"fastsmc", offsetof(ModelData, fastsmc), sizeof(FastsmcData)},
         {"mpc", offsetof(ModelData, mpc), sizeof(MpcData)},
+        {"push observer", offsetof(ModelData, push) + offsetof(PushObserver, inv_stiffness),
+         sizeof(PushObserver) - offsetof(PushObserver, inv_stiffness)},
     };
     for (size_t k = 0; k < sizeof blocks / sizeof blocks[0]; ++k) {
         if (!finite_doubles((const unsigned char *)m + blocks[k].offset, blocks[k].size)) {
@@ -244,5 +254,5 @@ int model_check_state(Instance *inst)
             return 0;
         }
     }
-    return 1;
+    return push_observer_check_state(inst);
 }

@@ -10,6 +10,7 @@
 #define MODEL_H
 
 #include "arm.h"
+#include "push_observer.h"
 
 #define FUZZY_SETS 5                          /* NL NM ZO PM PL per input */
 #define FUZZY_RULES (FUZZY_SETS * FUZZY_SETS) /* the 25 rules of the rule table */
@@ -78,6 +79,9 @@ typedef struct {
     StsmcData stsmc;
     FastsmcData fastsmc;
     MpcData mpc;
+
+    /* ---- the push observer and its compensation, whatever the law ---- */
+    PushObserver push;
 } ModelData;
 
 #endif

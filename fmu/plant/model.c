@@ -8,6 +8,8 @@
  *   (M + B) q'' + C q' + G + F_l(q') + F_m(q') = sat(tau) + tau_d + J_c^T F_e
  * Friction F(v) = viscous v + coulomb tanh(v / coulomb_velocity).
  * The inputs tau and F_contact, and tau_d, are held over a communication step.
+ * The force sensor's output F_sensor is the F_contact held over the last step plus a bias
+ * and white noise (its own seeded generator), as a sensor at the contact point reads it.
  * The link accelerations are the articulated-body algorithm's (O(NDOF) per evaluation).
  *
  * A communication step of any length h is split into n = max(substeps,
@@ -51,20 +53,52 @@ static uint64_t splitmix64(uint64_t *s)
     return z ^ (z >> 31);
 }
 
-/* Standard normal by Box-Muller: r = sqrt(-2 ln u1), (r cos 2 pi u2, r sin 2 pi u2). */
-static double normal(ModelData *m)
+/* Standard normal by Box-Muller: r = sqrt(-2 ln u1), (r cos 2 pi u2, r sin 2 pi u2),
+ * from generator state *s (the second of each pair kept in *spare). */
+static double normal_from(uint64_t *s, int *has_spare, double *spare)
 {
     double u1, u2, r;
-    if (m->has_spare) {
-        m->has_spare = 0;
-        return m->spare;
+    if (*has_spare) {
+        *has_spare = 0;
+        return *spare;
     }
-    u1 = ((double)(splitmix64(&m->rng) >> 11) + 1.0) * 0x1.0p-53; /* (0, 1] */
-    u2 = (double)(splitmix64(&m->rng) >> 11) * 0x1.0p-53;         /* [0, 1) */
+    u1 = ((double)(splitmix64(s) >> 11) + 1.0) * 0x1.0p-53; /* (0, 1] */
+    u2 = (double)(splitmix64(s) >> 11) * 0x1.0p-53;         /* [0, 1) */
     r = sqrt(-2.0 * log(u1));
-    m->spare = r * sin(TWO_PI * u2);
-    m->has_spare = 1;
+    *spare = r * sin(TWO_PI * u2);
+    *has_spare = 1;
     return r * cos(TWO_PI * u2);
+}
+
+static double normal(ModelData *m)
+{
+    return normal_from(&m->rng, &m->has_spare, &m->spare);
+}
+
+/* The force sensor's generator starts from the seed mixed with a constant, so its stream
+ * is not the torque noise's. */
+#define SENSOR_SEED_MIX 0xD1B54A32D192ED03ULL
+
+static void seed_noise(ModelData *m, int seed)
+{
+    m->noise_seed = seed;
+    m->rng = (uint64_t)(int64_t)seed; /* a pending spare normal is kept, as before */
+    m->sensor_rng = (uint64_t)(int64_t)seed ^ SENSOR_SEED_MIX;
+    m->sensor_has_spare = 0;
+}
+
+/* The force sensor's reading F_sensor = F + bias + noise (base frame); `draw_noise` is 0
+ * at initialization. */
+static void force_sensor(Instance *inst, const double F[3], int draw_noise)
+{
+    ModelData *m = &inst->d.m;
+    int k;
+    for (k = 0; k < 3; k++) {
+        double f = F[k] + m->sensor_bias[k];
+        if (draw_noise && m->sensor_noise > 0.0)
+            f += m->sensor_noise * normal_from(&m->sensor_rng, &m->sensor_has_spare, &m->sensor_spare);
+        R(VR_F_sensor + k) = f;
+    }
 }
 
 /* p(t): 1 sin(2 pi t / T); 2 sin^2(pi (t mod T) / w) while (t mod T) < w, else 0. */
@@ -217,7 +251,7 @@ static double encoder(const ModelData *m, double angle)
 static void actuator(Instance *inst, double t, int draw_noise, double u[NDOF])
 {
     ModelData *m = &inst->d.m;
-    const double p = torque_error_profile(m, t);
+    const double p = torque_error_profile(m, t + R(VR_torque_error_phase));
     int i;
     for (i = 0; i < NDOF; i++) {
         const double tau = R(VR_tau + i);
@@ -385,6 +419,9 @@ static int plant_constants(const Instance *inst, ModelData *m)
     m->te_period = r[VR_torque_error_period];
     m->te_width = r[VR_torque_error_width];
     m->noise_std = r[VR_torque_noise];
+    m->sensor_noise = r[VR_force_sensor_noise];
+    for (k = 0; k < 3; k++)
+        m->sensor_bias[k] = r[VR_force_sensor_bias + k];
     m->fastest_rate = fastest_rate_bound(m, q0);
     if (m->fastest_rate < 0.0)
         return -1;
@@ -444,11 +481,11 @@ fmi2Status model_initialize(Instance *inst)
         m->x[2 * NDOF + i] = m->rigid ? m->x[i] : m->x[i] + (G[i] - tau_c[i]) / m->stiffness[i];
         m->x[3 * NDOF + i] = 0.0;
     }
-    m->noise_seed = I(VR_noise_seed);
-    m->rng = (uint64_t)(int64_t)m->noise_seed;
+    seed_noise(m, I(VR_noise_seed));
     m->energy = total_energy(m, m->x, &m->energy_gravity);
 
     actuator(inst, inst->d.time, 0, u);
+    force_sensor(inst, F, 0);
     write_outputs(inst);
     return fmi2OK;
 }
@@ -480,8 +517,7 @@ fmi2Status model_do_step(Instance *inst, double t, double h)
     if (I(VR_noise_seed) != m->noise_seed) {
         /* noise_seed is tunable: the importer reseeds the noise, e.g. per assembly cycle
          * after restoring the start state, so the noise does not repeat. */
-        m->noise_seed = I(VR_noise_seed);
-        m->rng = (uint64_t)(int64_t)m->noise_seed;
+        seed_noise(m, I(VR_noise_seed));
     }
     for (j = 0; j < 3; j++)
         F[j] = R(VR_F_contact + j);
@@ -529,6 +565,7 @@ fmi2Status model_do_step(Instance *inst, double t, double h)
     memcpy(m->x, x, sizeof x);
     m->energy = energy;
     m->energy_gravity = gravity;
+    force_sensor(inst, F, 1);
     write_outputs(inst);
     return fmi2OK;
 }
@@ -566,7 +603,8 @@ int model_check_state(Instance *inst)
         return 0;
     }
     if (!all_finite(m->x, PLANT_NX) || !isfinite(m->energy) || !isfinite(m->energy_gravity)
-        || !isfinite(m->spare) || (m->has_spare != 0 && m->has_spare != 1)) {
+        || !isfinite(m->spare) || (m->has_spare != 0 && m->has_spare != 1)
+        || !isfinite(m->sensor_spare) || (m->sensor_has_spare != 0 && m->sensor_has_spare != 1)) {
         log_error(inst, "restored state: the arm's state or energy is not finite");
         return 0;
     }

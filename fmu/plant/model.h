@@ -37,6 +37,8 @@ typedef struct {
     double te_amplitude;           /* tau_d = amplitude sat(tau) p(t) */
     double te_period, te_width;
     double noise_std;              /* torque noise per step, N m */
+    double sensor_noise;           /* force sensor noise per sample and axis, N */
+    double sensor_bias[3];         /* force sensor bias, N */
     double encoder_scale;          /* counts / (2 pi); 0: exact angles */
     double fastest_rate;           /* bound of the linearised arm's fastest rate at q0, 1/s */
     double internal_step;          /* longest internal RK4 step, s */
@@ -49,6 +51,9 @@ typedef struct {
     int noise_seed;                /* the seed rng was last started from */
     int has_spare;                 /* Box-Muller makes normals in pairs */
     double spare;
+    uint64_t sensor_rng;           /* splitmix64 state of the force sensor's noise */
+    int sensor_has_spare;
+    double sensor_spare;
     /* Internal steps of the last communication step size, recomputed only when h
      * changes: step_n steps of step_hs = step_h / step_n (step_h = 0: none yet). */
     double step_h, step_hs;
