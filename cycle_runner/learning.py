@@ -377,8 +377,9 @@ class LearnerSpec:
 
 _ILC_PARAMS = {"gain": "ilc.gain", "lead": "ilc.lead", "cutoff": "ilc.q_cutoff"}
 # The sensor's reading does not depend on the compensation, so its filter may be faster than the
-# observer's loop allows (200 against 60 rad/s: the push's 0.4 s ramps are followed closely).
-_SENSOR_COMPENSATION = {"push_compensation": PUSH_COMPENSATION["sensor"], "push_filter_bandwidth": 200.0}
+# observer's loop allows (60 against 40 rad/s); faster, 0.1 N of sensor noise reaches the torque
+# through F_hat'' (torque total variation 66 N m at 60 rad/s, 103 at 100, 351 at 200 on closed_curve).
+_SENSOR_COMPENSATION = {"push_compensation": PUSH_COMPENSATION["sensor"], "push_filter_bandwidth": 60.0}
 
 LEARNERS: dict[str, LearnerSpec] = {spec.name: spec for spec in (
     LearnerSpec("none", NoLearning, {}, False, "no correction: every cycle runs the same reference"),

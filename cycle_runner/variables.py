@@ -484,7 +484,7 @@ def push_observer_variables(n: int) -> list[Variable]:
         # both updates are exact for held inputs, so no step bound follows
         Variable("push_observer_bandwidth", "Real", "parameter", (), 100.0, "rad/s",
                  "bandwidth of the torque-residual observer of the joint disturbance", min=1.0, max=1e4),
-        Variable("push_filter_bandwidth", "Real", "parameter", (), 60.0, "rad/s",
+        Variable("push_filter_bandwidth", "Real", "parameter", (), 40.0, "rad/s",
                  "bandwidth of the critically damped filter giving F_hat, F_hat', F_hat''",
                  min=1.0, max=1e4),
         Variable("push_damping", "Real", "parameter", (), 1e-3, "1",

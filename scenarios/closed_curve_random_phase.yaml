@@ -5,7 +5,7 @@
 name: closed_curve_random_phase
 description: >-
   4-DOF elastic arm, ellipse at z = 0.12 m, 20 N +/- 2 N push at the tool from 4.8 s to 8.6 s,
-  20% sinusoidal torque error of random phase per cycle, 15% inertial uncertainty, 10 cycles with S-then-ILC.
+  20% sinusoidal torque error of random phase per cycle, 15% inertial uncertainty, 10 cycles, the push estimated and compensated in the cycle.
 
 robot: paper_4dof   # shipped with cycle-runner (scenarios/robots/paper_4dof.yaml); a path works too
 
@@ -82,7 +82,10 @@ cosim:
 
 cycle:
   iterations: 10
-  learning: stiffness+ilc
+  # the best method that needs no tool position sensor (docs/learning.md#online): the push
+  # estimated by the controller and compensated inside the cycle; with a tool sensor,
+  # online+ilc (--learning online+ilc) goes further
+  learning: online
   ilc:
     gain: 0.9
     lead: 0.01          # s

@@ -79,7 +79,7 @@ def _text_cases() -> list[tuple[str, str, bytes | str, str]]:
         ("iterations_bool", "types", _closed("  iterations: 10", "  iterations: true"), "cycle.iterations"),
         ("step_null", "types", _closed("  step: 0.001", "  step: null"), "cosim.step"),
         ("step_mapping", "types", _closed("  step: 0.001", "  step: {a: 1}"), "cosim.step"),
-        ("learning_number", "types", _closed("  learning: stiffness+ilc", "  learning: 3"), "cycle.learning"),
+        ("learning_number", "types", _closed("  learning: online", "  learning: 3"), "cycle.learning"),
         ("center_scalar", "types", _closed("center: [0.20, 0.0, 0.12]", "center: 0.2"), "trajectory.center"),
         ("center_short", "types", _closed("center: [0.20, 0.0, 0.12]", "center: [0.2, 0.0]"), "trajectory.center"),
         ("dh_row_short", "types", _two("    - [1.0, 0.0, 0.0, 0.0]", "    - [1.0, 0.0, 0.0]"), "robot.dh[1]"),

@@ -10,6 +10,7 @@ from cycle_runner.fmu_parameters import controller_parameters, plant_parameters
 from cycle_runner.fmus import build_fmu
 from cycle_runner.robot import two_link_arm
 from cycle_runner.laws import LAW_NAMES, LAWS as LAW_REGISTRY
+from cycle_runner.learning import LEARNERS as LEARNER_REGISTRY
 from cycle_runner.variables import LAWS
 
 H = 1e-3
@@ -91,6 +92,57 @@ def jacobi_loop(case, law: str, t: np.ndarray, h: np.ndarray, ref: np.ndarray) -
             held = sc.getReal(vr_tau_c)
             out.append(sp.getReal(vr_q))
         return np.array(out)
+    finally:
+        p.free()
+        c.free()
+
+
+# ---- the push compensated inside the cycle (cycle_runner.learning: every method that sets the
+# controller's push_compensation), on the 4-DOF closed curve through the push's ramp on
+
+PUSH_STEPS = 6000   # 6 s at 1 ms: the push ramps on over 4.8-5.2 s
+PUSH_METHODS = tuple(name for name, spec in LEARNER_REGISTRY.items()
+                     if spec.controller_parameters.get("push_compensation", 0))
+
+
+def push_case(method: str):
+    """FMUs, parameters, reference and push of closed_curve.yaml run with `method` (0.1 N of
+    force-sensor noise, so that the sensor's generator is exercised too)."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from cycle_runner.cycle import AssemblyRun
+    from cycle_runner.fmu_parameters import scenario_parameters
+    from cycle_runner.scenario import load_scenario, with_overrides
+    path = Path(__file__).resolve().parent.parent / "scenarios" / "closed_curve.yaml"
+    s = with_overrides(load_scenario(path), iterations=1, learning=method)
+    s = replace(s, cycle=replace(s.cycle, force_sensor_noise=0.1))
+    run = AssemblyRun(s, None, log=False)
+    try:
+        pp, cp = scenario_parameters(s, run.true_arm, run.reference.q[0])
+        p = run.predeflected
+        ref = np.hstack([p.q, p.dq, p.ddq])[:PUSH_STEPS]
+        force = (run.force_shape * run.pushes[0])[:PUSH_STEPS]
+        return {"plant": run.fmus["plant"], "controller": run.fmus["controller"], "pp": pp, "cp": cp,
+                "ref": ref, "force": force}
+    finally:
+        run.free()
+
+
+def push_master(case, coupling: str = "jacobi", **controller):
+    """The fmpy master's run of a push_case (controller parameters overridden by `controller`):
+    q, tau and the controller's F_hat."""
+    p, c = FMUInstance(case["plant"], "plant"), FMUInstance(case["controller"], "controller")
+    try:
+        p.set_parameters(case["pp"])
+        c.set_parameters({**case["cp"], **controller})
+        sim = CoSimulation(c, p, H, coupling=coupling)
+        ref = case["ref"]
+        sim.initialize(ref[0])
+        pb, cb = sim.allocate(len(ref))
+        sim.run(ref, case["force"], pb, cb)
+        return {"q": pb[:, sim.plant_columns["q"]].copy(), "tau": cb[:, sim.controller_columns["tau"]].copy(),
+                "F_hat": cb[:, sim.controller_columns["F_hat"]].copy()}
     finally:
         p.free()
         c.free()

@@ -32,14 +32,18 @@ def short_closed_curve(tmp: Path, name: str = "short_cycle", extra: list[tuple[s
         ("start: [0.15, 0.0, 0.12]", "start: [0.19, 0.0, 0.12]"),
         ("duration: 8.0", "duration: 0.8"), ("dwell: 2.0", "dwell: 0.2"),
         ("ramp_on: [4.8, 5.2]", "ramp_on: [0.3, 0.4]"), ("ramp_off: [8.2, 8.6]", "ramp_off: [0.6, 0.7]"),
-        ("hold: 2.0 ", "hold: 0.2 "), *extra])
+        ("hold: 2.0 ", "hold: 0.2 "),
+        # the robustness and resume checks learn between cycles, as the scenario did before its
+        # default became the in-cycle compensation
+        ("  learning: online\n", "  learning: stiffness+ilc\n"), *extra])
     return _copy(tmp, name, text)
 
 
 def closed_curve_copy(tmp: Path, name: str, pairs: list[tuple[str, str]]) -> Path:
     """closed_curve.yaml with text replacements."""
     text = _replace((SCENARIOS / "closed_curve.yaml").read_text(),
-                    [("name: closed_curve", f"name: {name}"), *pairs])
+                    [("name: closed_curve", f"name: {name}"),
+                     ("  learning: online\n", "  learning: stiffness+ilc\n"), *pairs])
     return _copy(tmp, name, text)
 
 

@@ -32,7 +32,7 @@ def run_dirs(out: Path) -> list[Path]:
 @pytest.fixture(scope="module")
 def logged_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("logs")
-    code = main([str(CLOSED), "--iterations", "3", "--out", str(out)])
+    code = main([str(CLOSED), "--iterations", "3", "--learning", "stiffness+ilc", "--out", str(out)])
     assert code == 0
     (run_dir,) = run_dirs(out)
     return run_dir

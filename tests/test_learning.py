@@ -207,9 +207,9 @@ def test_scenario_validation_allows_exactly_the_registered_learners():
 @pytest.mark.parametrize("name", LEARNING_METHODS)
 def test_a_scenario_file_may_name_every_registered_learner(tmp_path, name):
     text = CLOSED.read_text()
-    assert "  learning: stiffness+ilc\n" in text
+    assert "  learning: online\n" in text
     f = tmp_path / "closed_curve.yaml"
-    f.write_text(text.replace("  learning: stiffness+ilc\n", f"  learning: {name}\n"))
+    f.write_text(text.replace("  learning: online\n", f"  learning: {name}\n"))
     (tmp_path / "robots").symlink_to(CLOSED.parent / "robots")
     assert load_scenario(f).cycle.learning == name
 

@@ -64,7 +64,7 @@ def test_closed_curve_loads_with_design_defaults():
     assert d.contact.point == (0.0, 0.0, 0.0)
     assert (d.contact.ramp_on, d.contact.ramp_off) == ((4.8, 5.2), (8.2, 8.6))
     assert (s.uncertainty.inertial, s.cosim.hold, s.cosim.step, s.cosim.substeps) == (0.15, 2.0, 0.001, 4)
-    assert (s.cycle.iterations, s.cycle.learning) == (10, "stiffness+ilc")
+    assert (s.cycle.iterations, s.cycle.learning) == (10, "online")
     assert (s.cycle.ilc.gain, s.cycle.ilc.lead, s.cycle.ilc.q_cutoff) == (0.9, 0.01, 3.0)
 
     ctl = s.controller

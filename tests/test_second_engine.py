@@ -38,8 +38,9 @@ import pytest
 
 pytest.importorskip("libcosimpy")
 
-from _engine_case import (H, H_DYADIC, LAW_NAMES, STEPS, TRACKING, TRACKING_DEFAULT,  # noqa: E402
-                          carries, jacobi_loop, make_case, master, reference)
+from _engine_case import (H, H_DYADIC, LAW_NAMES, PUSH_METHODS, STEPS, TRACKING,  # noqa: E402
+                          TRACKING_DEFAULT, carries, jacobi_loop, make_case, master, push_case,
+                          push_master, reference)
 from cycle_runner.libcosim_runner import libcosim_time_grid, run_libcosim  # noqa: E402
 
 @pytest.fixture(scope="module")
@@ -141,3 +142,18 @@ def test_failures_come_back_as_exceptions_not_an_abort(case):
     ref[5, 0] = np.nan
     with pytest.raises(LibcosimError, match=r"step 5 .*q_ref\[1\] = nan"):
         run_libcosim(case["controller"], case["plant"], case["cp"]["fastsmc"], case["pp"], ref)
+
+
+@pytest.mark.parametrize("method", PUSH_METHODS)
+def test_the_push_compensated_in_the_cycle_is_the_same_in_libcosim(method):
+    """The controller's own push estimate and compensation (closed_curve, 6 s through the
+    push's ramp on): libcosim and the master (Jacobi) give the same trajectory, bit for bit."""
+    case = push_case(method)
+    lc = run_libcosim(case["controller"], case["plant"], case["cp"], case["pp"], case["ref"], case["force"])
+    ms = push_master(case)
+    assert np.abs(lc.q - ms["q"]).max() == 0.0
+    assert np.abs(lc.tau - ms["tau"]).max() == 0.0
+    # and the compensation acted: without it the motors end elsewhere (measured: ~5 mrad)
+    off = push_master(case, push_compensation=0)
+    assert np.abs(off["q"][-1] - ms["q"][-1]).max() > 1e-3
+    assert np.linalg.norm(ms["F_hat"][-1]) > 10.0   # the 20.5 N push, estimated

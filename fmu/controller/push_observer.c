@@ -23,7 +23,7 @@
  * squares along J^T u: what of d does not lie along J^T u (most of a motor-side torque
  * error) is left out.
  *
- * Filter. F_in (F_obs, or the force sensor's reading) drives a critically damped
+ * Filter. F_in (F_obs, or the force sensor's reading low-passed at omega_o) drives a critically damped
  * second-order low-pass at omega_f, advanced exactly for the held input:
  *   F_hat'' = omega_f^2 (F_in - F_hat) - 2 omega_f F_hat',
  * so F_hat, F_hat' and F_hat'' exist and are consistent.
@@ -216,8 +216,13 @@ void push_observer_advance(ModelData *m, double h)
             p->d_hat[i] += gain * (p->d_raw[i] - p->d_hat[i]);
     }
     if (p->compensation == PUSH_COMPENSATION_SENSOR) {
-        for (int k = 0; k < 3; ++k)
-            p->F_in[k] = p->F_sensor[k];
+        /* the reading low-passed as the observer's residual is (omega_o), so that F_hat''
+         * carries no white noise into the reference's acceleration */
+        const double gain = -expm1(-p->bandwidth * h);
+        for (int k = 0; k < 3; ++k) {
+            p->F_pre[k] += gain * (p->F_sensor[k] - p->F_pre[k]);
+            p->F_in[k] = p->F_pre[k];
+        }
     } else {
         force_of_disturbance(p, p->d_hat, p->F_in);
     }

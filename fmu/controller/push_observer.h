@@ -30,6 +30,7 @@ typedef struct {
     /* ---- states ---- */
     double d_hat[NDOF];           /* joint disturbance estimate, N m (sense of the motor torque) */
     double F_in[3];               /* force fed to the filter over the current step, N */
+    double F_pre[3];              /* the force sensor's reading, low-passed at omega_o */
     double F[3], dF[3];           /* F_hat, F_hat' (filter states) */
     double dq_prev[NDOF];         /* measured q' at the previous evaluation */
     double tau_prev[NDOF];        /* torque commanded over the previous step */
