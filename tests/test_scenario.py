@@ -222,7 +222,7 @@ def test_yaml_syntax_error_has_its_line(tmp_path):
 def test_unknown_learning_method(tmp_path):
     msg, f = _error(tmp_path, _edit(BASE, 23, "  learning: stiffness+ILC"))
     assert msg == (f"{f}:23: cycle.learning: unknown learning method 'stiffness+ILC' (did you mean 'stiffness+ilc'?); "
-                   f"allowed: none, stiffness, ilc, stiffness+ilc")
+                   f"allowed: none, stiffness, ilc, stiffness+ilc, online, online+ilc, sensor, sensor+ilc")
 
 
 CURVE = """\
