@@ -59,14 +59,16 @@ def _jsonable(x):
 def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndarray,
                  first_path: np.ndarray, last_path: np.ndarray, title: str,
                  floor: np.ndarray | None = None) -> Path:
-    """Tool RMS error (with the push-variation floor) and closure gap per cycle, and the
-    traced tool path of the first and last cycle over the reference (top view, mm)."""
+    """Tool RMS error (with the push-variation floor) and closure gap per cycle, the traced
+    tool path of the first and last cycle over the reference (top view, mm) and, with a
+    push, the push and the controller's estimate F_hat per cycle (N)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     cycles = [f.cycle for f in figures]
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    pushed = any(f.push > 0 for f in figures)
+    fig, axes = plt.subplots(1, 4 if pushed else 3, figsize=(20 if pushed else 15, 4.5))
     ax = axes[0]
     ax.plot(cycles, [f.tool_rms * 1e3 for f in figures], "o-", label="tool RMS error")
     ax.plot(cycles, [f.tool_max * 1e3 for f in figures], "s--", alpha=0.6, label="tool max error")
@@ -97,6 +99,15 @@ def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndar
     ax.set_title("tool path, top view")
     ax.grid(True, alpha=0.3)
     ax.legend()
+    if pushed:  # the controller's push estimate F_hat beside the push
+        ax = axes[3]
+        ax.plot(cycles, [f.push for f in figures], "o-", label="push")
+        ax.plot(cycles, [f.push_estimate for f in figures], "s--", label="F_hat along the push (plateau mean)")
+        ax.set_xlabel("cycle")
+        ax.set_ylabel("N")
+        ax.set_title("push and the controller's estimate")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
     fig.suptitle(title)
     fig.tight_layout()
     tmp = path.with_name(path.name + ".part")
