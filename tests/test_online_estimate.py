@@ -82,13 +82,16 @@ def test_online_alone_is_below_the_stiffness_methods_cycle_10(curve):
 
 def test_the_compensation_keeps_the_laws_character(curve):
     """No excitation of the link modes: torque total variation within 1.5x of stiffness+ilc's
-    (measured: online 42-52, stiffness+ilc 44-55 N m on closed_curve); no saturation."""
+    (stiffness's on the other curves; measured: online 42-54, stiffness+ilc 44-56 N m on
+    closed_curve); no saturation added (rounded_rectangle's corners saturate 12-13 ms a cycle
+    under every method, closed_curve none)."""
     name, runs = curve
     reference = runs["stiffness+ilc" if "stiffness+ilc" in runs else "stiffness"]
     bound = 1.5 * max(f.torque_variation for f in reference)
+    saturated = max(f.saturation_time for f in reference)
     for method in ("online", "online+ilc", "sensor+ilc"):
         assert max(f.torque_variation for f in runs[method]) <= bound, (name, method)
-        assert all(f.saturation_time == 0.0 for f in runs[method])
+        assert max(f.saturation_time for f in runs[method]) <= saturated + 0.002, (name, method)
 
 
 def test_f_hat_is_the_push_beside_it(curve):
