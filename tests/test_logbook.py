@@ -133,7 +133,7 @@ def test_allocate_shapes_and_dtypes():
     assert r.q.shape == (10, 3) and r.tool.shape == (10, 3) and r.F_contact.shape == (10, 3)
     assert r.t.shape == (10,) and r.energy.shape == (10,)
     assert r.saturated.dtype == bool and r.q.dtype == np.float64
-    assert len(CycleRecord.signal_names()) == 19
+    assert len(CycleRecord.signal_names()) == 20 and r.F_hat.shape == (10, 3)
     r.rows = 4
     assert r.done().q.shape == (4, 3)
 
@@ -144,7 +144,7 @@ def test_counts_exact(logged):
     path, _, stats, _ = logged
     assert read_topic_counts(path) == EXPECTED
     assert stats.counts == EXPECTED
-    assert stats.messages == sum(EXPECTED.values()) == 1287
+    assert stats.messages == sum(EXPECTED.values()) == 1587
 
 
 def test_early_stop_counts(tmp_path, arm):
@@ -363,7 +363,7 @@ def test_typescript_reader_agrees(logged):
     assert res["indexed"] == py
     assert res["stream"] == py
     assert res["statistics"] == py
-    assert res["messages"] == 1287
+    assert res["messages"] == 1587
     assert res["json_errors"] == 0
     assert res["schemas"]["/tf"] == ["foxglove.FrameTransforms", "jsonschema", "json"]
     assert sorted(res["metadata"]) == ["cycle", "fmus", "logbook", "scenario"]
