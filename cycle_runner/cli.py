@@ -520,9 +520,13 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
     else:
         from .summary import cycle_table
         header, table = cycle_table(figs, _floor(run, scenario, figs), corners=bool(run.corners))
-        note = (" (floor: what the push's change from the previous cycle leaves, as % of cycle 1)"
-                if "floor %" in header else "")
+        notes = ((["F_hat: the controller's push estimate along the push, mean over its plateau"]
+                  if "F_hat N" in header else [])
+                 + (["floor: what the push's change from the previous cycle leaves, as % of cycle 1"]
+                    if "floor %" in header else []))
+        note = f" ({'; '.join(notes)})" if notes else ""
         _print_table(header, table, title=f"{scenario.name}: figures per cycle{note}")
+        print(f"{tag}learning {scenario.cycle.learning}: {_sensors_text(scenario.cycle.learning)}")
         last = figs[-1]
         row = (label or scenario.controller.law, f"{last.tool_rms * 1e3:.3f}", f"{last.closure_gap * 1e3:.3f}")
         header = ("law", "last tool RMS mm", "last gap mm")
@@ -635,13 +639,21 @@ def _print_cycle(tag: str, entry: dict, n_cycles: int, joint_case: bool, took: f
     else:
         line = (f"{tag}cycle {f.cycle:2d}/{n_cycles}: tool RMS {f.tool_rms * 1e3:7.3f} mm, "
                 f"closure gap {f.closure_gap * 1e3:6.3f} mm, push {f.push:5.2f} N, "
-                f"sat {f.saturation_time:5.3f} s{took_s}")
+                f"sat {f.saturation_time:5.3f} s, F_hat {f.push_estimate:5.2f} N{took_s}")
     flags = [x for x in entry["flags"] if "correction is dropped" not in x]
     if flags:
         line += "; LOST CONTROL: " + "; ".join(flags)
     if entry.get("kept_previous"):
         line += "; worse than the last accepted cycle: the previous correction is kept"
     print(line, flush=True)
+
+
+def _sensors_text(learning: str) -> str:
+    """What the learning method needs beyond encoders and torque, for the run's summary."""
+    from .learning import LEARNERS
+    sensors = LEARNERS[learning].sensors
+    return ("needs the " + " and the ".join(f"{s} sensor" for s in sensors)) if sensors else \
+        "needs no sensor beyond the encoders and the torque command"
 
 
 def _joint_row(run, result, law: str):
@@ -675,7 +687,9 @@ def _finish(run, entries, run_dir, scenario, status: str, stopped: str | None,
     from .summary import plot_summary, write_summary
     figures = [e["figures"] for e in entries]
     k = len(entries)
+    from .learning import LEARNERS
     extra = {"law": scenario.controller.law, "learning": scenario.cycle.learning,
+             "sensors": list(LEARNERS[scenario.cycle.learning].sensors),
              "step": run.step, "pushes": run.pushes[:k].tolist(),
              "status": status, "stopped": stopped,
              "lost_control": [e["figures"].cycle for e in entries if e["flags"]],

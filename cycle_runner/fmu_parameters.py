@@ -29,7 +29,8 @@ def plant_parameters(arm: ArmModel, q0: np.ndarray, *, substeps: int = 4,
                      torque_noise: float = 0.0, noise_seed: int = 1, encoder_counts: int = 0,
                      contact_link: int | None = None,
                      contact_point: np.ndarray | None = None, contact_stiffness: float = 0.0,
-                     contact_damping: float = 0.0) -> dict[str, object]:
+                     contact_damping: float = 0.0, force_sensor_noise: float = 0.0,
+                     force_sensor_bias: np.ndarray | None = None) -> dict[str, object]:
     """Parameters of the plant FMU for the true arm `arm`, starting at rest at q0."""
     p = arm_parameters(arm)
     p.update({
@@ -44,16 +45,25 @@ def plant_parameters(arm: ArmModel, q0: np.ndarray, *, substeps: int = 4,
         "torque_noise": torque_noise, "noise_seed": int(noise_seed),
         "encoder_counts": int(encoder_counts),
         "contact_stiffness": float(contact_stiffness), "contact_damping": float(contact_damping),
+        "force_sensor_noise": float(force_sensor_noise),
+        "force_sensor_bias": np.zeros(3) if force_sensor_bias is None else np.asarray(force_sensor_bias, float),
     })
     return p
 
 
-def controller_parameters(nominal: ArmModel, law: int, gains: dict[str, float]) -> dict[str, object]:
-    """Parameters of the controller FMU: the nominal arm, the law and its gains."""
+def controller_parameters(nominal: ArmModel, law: int, gains: dict[str, float],
+                          push: dict[str, object] | None = None) -> dict[str, object]:
+    """Parameters of the controller FMU: the nominal arm, the law and its gains, and the push
+    observer's (push: push_compensation, contact_link, contact_point, ...; the nominal joint
+    stiffness always). A rigid arm is not pre-deflected: its compensation is off."""
     p = arm_parameters(nominal)
     p["tau_max"] = nominal.tau_max
+    p["stiffness"] = nominal.stiffness
     p["law"] = int(law)
     p.update(gains)
+    p.update(push or {})
+    if nominal.rigid:
+        p["push_compensation"] = 0
     return p
 
 
@@ -71,7 +81,11 @@ def scenario_parameters(scenario: "Scenario", true_arm: ArmModel,
         contact_link=contact.link if contact else None,
         contact_point=np.asarray(contact.point) if contact else None,
         contact_stiffness=contact.stiffness if contact else 0.0,
-        contact_damping=contact.damping if contact else 0.0)
+        contact_damping=contact.damping if contact else 0.0,
+        force_sensor_noise=s.cycle.force_sensor_noise, force_sensor_bias=np.asarray(s.cycle.force_sensor_bias))
     from .laws import LAWS
+    from .learning import LEARNERS
     gains = LAWS[s.controller.law].fmu_gains(s.controller, s.cosim.step, s.robot.ndof)
-    return plant, controller_parameters(s.robot, s.controller.law_code, gains)
+    push: dict[str, object] = {"contact_link": plant["contact_link"], "contact_point": plant["contact_point"],
+                               **LEARNERS[s.cycle.learning].controller_parameters}
+    return plant, controller_parameters(s.robot, s.controller.law_code, gains, push)

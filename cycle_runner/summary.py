@@ -64,15 +64,18 @@ def cycle_table(figures: Sequence[CycleFigures], floor: np.ndarray | None,
                 corners: bool) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
     """The printed per-cycle table: (header, rows of text), every number with its unit in the
     header. The floor column only where it applies (floor not None); the gap to the reference's
-    start only where it differs from the closure gap in some row; corner settling with corners."""
+    start only where it differs from the closure gap in some row; the controller's push estimate
+    F_hat (along the push, mean over its plateau) where it makes one; corner settling with corners."""
     e1 = figures[0].tool_rms
     gap = [f"{f.closure_gap * 1e3:.3f}" for f in figures]
     to_ref = [f"{f.closure_to_reference * 1e3:.3f}" for f in figures]
     cols: list[tuple[str, list[str]]] = [
         ("cycle", [str(f.cycle) for f in figures]),
-        ("push N", [f"{f.push:.2f}" for f in figures]),
-        ("tool RMS mm", [f"{f.tool_rms * 1e3:.3f}" for f in figures]),
-        ("% of c1", [f"{100 * f.tool_rms / e1:.1f}" for f in figures])]
+        ("push N", [f"{f.push:.2f}" for f in figures])]
+    if any(f.push_estimate != 0.0 for f in figures):  # the controller's estimate, where it makes one
+        cols.append(("F_hat N", [f"{f.push_estimate:.2f}" for f in figures]))
+    cols += [("tool RMS mm", [f"{f.tool_rms * 1e3:.3f}" for f in figures]),
+             ("% of c1", [f"{100 * f.tool_rms / e1:.1f}" for f in figures])]
     if floor is not None:
         cols.append(("floor %", [f"{100 * x / e1:.1f}" for x in floor]))
     cols += [("tool max mm", [f"{f.tool_max * 1e3:.3f}" for f in figures]), ("gap mm", gap)]
@@ -174,7 +177,8 @@ def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndar
                  closed: bool = True, gravity=(0.0, 0.0, -9.81)) -> Path:
     """summary.png: the error against time of the first and last cycle (top); below, the tool
     RMS error per cycle (with the push-variation floor where it applies) and the closure gap
-    per cycle (closed curves), both only for runs of several cycles, and the traced tool path
+    per cycle (closed curves) and, with a push, the push and the controller's estimate F_hat
+    per cycle (N), all only for runs of several cycles, and the traced tool path
     of the first and last cycle over the reference, in the view of the plane the path spans (mm).
 
     first_series / last_series: dicts t (s), error (m, or rad with unit "rad"), unit,
@@ -187,8 +191,9 @@ def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndar
     cycles = [f.cycle for f in figures]
     several = len(figures) > 1
     per_cycle = (["rms"] + (["gap"] if closed else [])) if several else []
-    lower = per_cycle + ["path"]
-    fig = plt.figure(figsize=(15, 8.5))
+    pushed = several and any(f.push > 0 for f in figures)
+    lower = per_cycle + (["push"] if pushed else []) + ["path"]
+    fig = plt.figure(figsize=(15 + 3 * (len(lower) > 3), 8.5))
     grid = fig.add_gridspec(2, len(lower), height_ratios=(1, 1.15))
     series = []
     if first_series is not None:
@@ -216,6 +221,12 @@ def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndar
             ax.set_ylabel("closure gap (mm)")
             ax.set_yscale("log")
             ax.set_title("closure gap per cycle (T: the curve's end)")
+        elif kind == "push":  # the controller's push estimate F_hat beside the push
+            ax.plot(cycles, [f.push for f in figures], "o-", label="push")
+            ax.plot(cycles, [f.push_estimate for f in figures], "s--",
+                    label="F_hat along the push (plateau mean)")
+            ax.set_ylabel("force (N)")
+            ax.set_title("push and the controller's estimate")
         else:
             (a, b), view = path_view(reference, gravity)
             names = "xyz"
@@ -230,7 +241,7 @@ def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndar
             ax.set_ylabel(f"{names[b]} (mm)")
             ax.set_aspect("equal", adjustable="datalim")
             ax.set_title(f"tool path, {view}")
-        if kind in ("rms", "gap"):
+        if kind in ("rms", "gap", "push"):
             ax.set_xlabel("cycle")
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
             ax.grid(True, which="both", alpha=0.3)
