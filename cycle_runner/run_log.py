@@ -152,6 +152,8 @@ def encode_cycle_series(rec: CycleRecord, cycle: int, origin_ns: int, closed: bo
     force = rec.F_contact[rows]
     f_hat = getattr(rec, "F_hat", None)
     f_hat = None if f_hat is None else np.asarray(f_hat, np.float64)[rows]
+    if f_hat is not None and not np.any(f_hat):   # the controller made no estimate (its observer off)
+        f_hat = None
     names = [f"j{j + 1}" for j in range(rec.ndof)]
     # (template, value columns) per topic, in cycle_topics order
     xyz = '{"x":%s,"y":%s,"z":%s}'

@@ -15,7 +15,8 @@ from .metrics import CycleFigures
 UNITS: dict[str, str] = {
     "cycle": "", "tool_rms": "m", "tool_max": "m", "closure_gap": "m", "closure_to_reference": "m",
     "joint_rms": "rad", "encoder_error_at_tool": "m", "torque_rms": "N m", "torque_variation": "N m",
-    "saturation_time": "s", "correction_rms": "rad", "push": "N", "corner_settling_max": "s",
+    "saturation_time": "s", "correction_rms": "rad", "push": "N", "push_estimate": "N",
+    "corner_settling_max": "s",
     "completed": "", "corner_settling": "s",
 }
 # summary.csv: one value per cell, in the units the screen shows, the unit in the column name
@@ -27,7 +28,7 @@ CSV_FIELDS: tuple[tuple[str, str, float], ...] = (
     ("joint_rms", "motor_joint_rms_mrad", 1e3), ("encoder_error_at_tool", "motor_error_at_tool_mm", 1e3),
     ("torque_rms", "torque_rms_Nm", 1), ("torque_variation", "torque_variation_Nm", 1),
     ("saturation_time", "saturation_s", 1), ("correction_rms", "correction_rms_mrad", 1e3),
-    ("push", "push_N", 1), ("corner_settling_max", "corner_settling_max_s", 1), ("completed", "completed", 1),
+    ("push", "push_N", 1), ("push_estimate", "push_estimate_N", 1), ("corner_settling_max", "corner_settling_max_s", 1), ("completed", "completed", 1),
 )
 CSV_COLUMNS = tuple(c for _, c, _ in CSV_FIELDS)
 assert {f for f, _, _ in CSV_FIELDS} | {"corner_settling"} == {f.name for f in fields(CycleFigures)} == set(UNITS)
@@ -177,7 +178,7 @@ def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndar
                  closed: bool = True, gravity=(0.0, 0.0, -9.81)) -> Path:
     """summary.png: the error against time of the first and last cycle (top); below, the tool
     RMS error per cycle (with the push-variation floor where it applies) and the closure gap
-    per cycle (closed curves) and, with a push, the push and the controller's estimate F_hat
+    per cycle (closed curves) and, where the controller estimates the push, the push and its estimate F_hat
     per cycle (N), all only for runs of several cycles, and the traced tool path
     of the first and last cycle over the reference, in the view of the plane the path spans (mm).
 
@@ -191,8 +192,8 @@ def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndar
     cycles = [f.cycle for f in figures]
     several = len(figures) > 1
     per_cycle = (["rms"] + (["gap"] if closed else [])) if several else []
-    pushed = several and any(f.push > 0 for f in figures)
-    lower = per_cycle + (["push"] if pushed else []) + ["path"]
+    estimated = several and any(f.push_estimate != 0.0 for f in figures)
+    lower = per_cycle + (["push"] if estimated else []) + ["path"]
     fig = plt.figure(figsize=(15 + 3 * (len(lower) > 3), 8.5))
     grid = fig.add_gridspec(2, len(lower), height_ratios=(1, 1.15))
     series = []

@@ -76,7 +76,7 @@ def test_run_log_holds_every_cycle_on_its_own_topics_from_one_origin(tmp_path):
     assert [f["cycle"] for f in figs] == [1, 2, 3]
     assert [f["tool_rms_mm"] for f in figs] == pytest.approx([3.0, 1.5, 1.0])
     assert figs[1]["percent_of_cycle_1"] == pytest.approx(50.0) and figs[1]["floor_mm"] == pytest.approx(0.1)
-    # no F_hat in the record: no F_hat in the message
+    # no estimate in the record (F_hat all zero: the observer off): no F_hat in the message
     force = [m for *_, m in read_messages(log.path, ["/cycle_01/contact/force"])]
     assert "F_hat" not in force[100] and force[100]["norm"] == pytest.approx(20.0)
 
