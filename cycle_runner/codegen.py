@@ -315,7 +315,7 @@ def relations_source(model: ModelVariables) -> str:
         "                              void (*report)(void *ctx, const char *message), void *ctx)",
         "{",
         "    char msg[512];",
-        "    int bad = 0, k;",
+        "    int bad = 0" + (", k" if model.relations else "") + ";",  # no relations: no loop
         "    (void)r; (void)iv; (void)bv; (void)report; (void)ctx; (void)msg;",
         *body,
         "    return bad;",

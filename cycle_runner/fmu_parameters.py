@@ -70,4 +70,124 @@ def scenario_parameters(scenario: "Scenario", true_arm: ArmModel,
         contact_point=np.asarray(contact.point) if contact else None)
     from .laws import LAWS
     gains = LAWS[s.controller.law].fmu_gains(s.controller, s.cosim.step, s.robot.ndof)
-    return plant, controller_parameters(s.robot, s.controller.law_code, gains)
+    return plant, controller_parameters(s.robot, s.controller.law_code,
+                                        {**generic_gains(s.robot.ndof), **gains})
+
+
+def generic_gains(ndof: int) -> dict[str, object]:
+    """Every gain of every law at the value a scenario falls back to (the laws' defaults,
+    cycle_runner.laws), so that a run does not depend on the FMU's start values (the
+    working arm of its number of joints, variables.WORKING_ARMS)."""
+    from .laws import law_variables
+    return {v.name: (v.scalar_starts() if v.shape else v.start) for v in law_variables(ndof)
+            if v.name != "law"}
+
+
+# ---------------------------------------------------------------------------------------------
+# Start values: a scenario's parameters and first inputs, baked into the FMUs' start values
+# (`cycle-runner build --scenario`, `cycle-runner export`) so that each FMU alone is that arm.
+
+def start_pose(arm: ArmModel, q0: np.ndarray) -> np.ndarray:
+    """The motor angles at rest with the links at q0: q_m = q0 + K^-1 g(q0) (rigid: q0). (n,) rad."""
+    from .stiffness import gravity_predeflection
+    q0 = np.asarray(q0, float)
+    z = np.zeros((1, len(q0)))
+    return q0 + gravity_predeflection(arm, q0[None, :], z, z)[0]
+
+
+def scenario_start_q(scenario: "Scenario") -> np.ndarray:
+    """The links' start pose of a scenario: its initial_q, or the curve's first IK sample."""
+    from .cycle import build_reference
+    from .scenario import JointTrajectory
+    if isinstance(scenario.trajectory, JointTrajectory):
+        return np.asarray(scenario.trajectory.initial_q, float)
+    return build_reference(scenario, scenario.robot).q[0]
+
+
+def fmu_start_values(scenario: "Scenario", *, true_arm: ArmModel | None = None,
+                     first_row: np.ndarray | None = None, first_force: np.ndarray | None = None,
+                     periodic: bool = True, table: str = "reference.csv") -> dict[str, dict[str, object]]:
+    """{kind: {variable: start value}} of the three FMUs for `scenario`.
+
+    The plant: the true arm `true_arm` (default: the nominal one), the scenario's
+    disturbances, at rest at the start pose; its inputs tau the torque holding that pose
+    and F_contact `first_force` (default 0). The controller: the nominal arm, law and
+    gains; its measured inputs the start pose's motor angles, its reference inputs
+    `first_row` [q_ref, dq_ref, ddq_ref] (3n,) (default: holding the start pose). The
+    player: its table's file name and whether it repeats."""
+    from .robot import gravity_torque
+    s = scenario
+    n = s.robot.ndof
+    arm = s.robot if true_arm is None else true_arm
+    q0 = scenario_start_q(s)
+    plant, controller = scenario_parameters(s, arm, q0)
+    q_m0 = start_pose(arm, q0)
+    row = (np.concatenate([start_pose(s.robot, q0), np.zeros(2 * n)]) if first_row is None
+           else np.asarray(first_row, float))
+    plant["tau"] = gravity_torque(arm, q0[None, :])[0]
+    plant["F_contact"] = np.zeros(3) if first_force is None else np.asarray(first_force, float)
+    controller.update({"q": q_m0, "dq": np.zeros(n), "q_ref": row[:n], "dq_ref": row[n:2 * n],
+                       "ddq_ref": row[2 * n:]})
+    return {"plant": plant, "controller": controller, "player": {"table": table, "periodic": bool(periodic)}}
+
+
+def _literal(value: object) -> str:
+    """A start value as Python source: floats by repr (round trip), arrays as nested lists."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_literal(x) for x in value) + "]"
+    if isinstance(value, (bool, np.bool_)):
+        return repr(bool(value))
+    if isinstance(value, (int, np.integer)):
+        return repr(int(value))
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+# The scenarios whose arms are the FMUs' start values, by number of joints (variables.WORKING_ARMS).
+WORKING_ARM_SCENARIOS = {2: "two_link.yaml", 4: "closed_curve.yaml"}
+
+
+def working_arms(scenario_dir: "Path") -> dict[int, dict[str, dict[str, object]]]:
+    """WORKING_ARMS as the scenarios in `scenario_dir` give it: fmu_start_values with the
+    nominal arm holding the start pose (the player plays its own hold table)."""
+    from .scenario import load_scenario
+    out = {}
+    for n, name in WORKING_ARM_SCENARIOS.items():
+        starts = fmu_start_values(load_scenario(scenario_dir / name))
+        out[n] = {kind: starts[kind] for kind in ("plant", "controller")}
+    return out
+
+
+def working_arms_source(scenario_dir: "Path") -> str:
+    """The WORKING_ARMS assignment of cycle_runner/variables.py, as Python source."""
+    lines = ["WORKING_ARMS: dict[int, dict[str, dict[str, object]]] = {"]
+    for n, kinds in working_arms(scenario_dir).items():
+        lines.append(f"    {n}: {{")
+        for kind, values in kinds.items():
+            lines.append(f"        {_literal(kind)}: {{")
+            lines += [f"            {_literal(name)}: {_literal(v)}," for name, v in values.items()]
+            lines.append("        },")
+        lines.append("    },")
+    lines.append("}")
+    return "\n".join(lines)
+
+
+def update_working_arms(variables_py: "Path", scenario_dir: "Path") -> bool:
+    """Rewrite the WORKING_ARMS block of variables.py from the scenarios; True if it changed."""
+    text = variables_py.read_text()
+    head, rest = text.split("# BEGIN WORKING_ARMS\n", 1)
+    _, tail = rest.split("# END WORKING_ARMS\n", 1)
+    new = head + "# BEGIN WORKING_ARMS\n" + working_arms_source(scenario_dir) + "\n# END WORKING_ARMS\n" + tail
+    if new != text:
+        variables_py.write_text(new)
+    return new != text
+
+
+if __name__ == "__main__":  # python -m cycle_runner.fmu_parameters: regenerate WORKING_ARMS
+    from pathlib import Path
+    root = Path(__file__).resolve().parent.parent
+    changed = update_working_arms(root / "cycle_runner" / "variables.py", root / "scenarios")
+    print("cycle_runner/variables.py: WORKING_ARMS " + ("updated" if changed else "up to date"))

@@ -16,9 +16,10 @@ import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Mapping
 
 from . import codegen
-from .variables import ModelVariables, controller_variables, plant_variables
+from .variables import ModelVariables, controller_variables, plant_variables, player_variables
 
 def _fmu_root() -> Path:
     """fmu/ of the checkout, or the copy installed as the package data cycle_runner.fmu."""
@@ -40,7 +41,9 @@ def _default_build_dir() -> Path:
 
 
 DEFAULT_BUILD_DIR = _default_build_dir()
-KINDS = ("plant", "controller")
+# The player plays one cycle's reference and contact force from a table in its resources/.
+KINDS = ("plant", "controller", "player")
+ARM_KINDS = ("plant", "controller")   # the kinds built with fmu/arm/
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
           "-Wall", "-Wextra", "-Werror"]
 FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -59,11 +62,14 @@ class BuiltFMU:
     model: ModelVariables
 
 
-def model_variables(kind: str, ndof: int) -> ModelVariables:
+def model_variables(kind: str, ndof: int, starts: Mapping[str, object] | None = None) -> ModelVariables:
+    """The variables of a kind of FMU; start values `starts`, else the working arm's."""
     if kind == "plant":
-        return plant_variables(ndof)
+        return plant_variables(ndof, starts)
     if kind == "controller":
-        return controller_variables(ndof)
+        return controller_variables(ndof, starts)
+    if kind == "player":
+        return player_variables(ndof, starts)
     raise ValueError(f"unknown FMU kind {kind!r}; allowed: {', '.join(KINDS)}")
 
 
@@ -77,7 +83,7 @@ def _source_files(kind: str) -> list[Path]:
         raise BuildError(f"FMU sources not found at {FMU_ROOT}; reinstall cycle-runner "
                          "('pip install .' or 'pip install -e .' from its checkout)")
     files: list[Path] = []
-    for folder in ("fmi2", "arm", kind):  # with subfolders (controller/laws/), copied flat
+    for folder in ("fmi2", *(("arm",) if kind in ARM_KINDS else ()), kind):  # with subfolders (controller/laws/), copied flat
         files += sorted(p for p in (FMU_ROOT / folder).rglob("*") if p.suffix in (".c", ".h"))
     headers = _fmi2_header_dir()
     files += [headers / name for name in FMI2_HEADERS]
@@ -94,8 +100,11 @@ def find_compiler() -> str:
                      "e.g. 'apt-get install gcc', or set CC")
 
 
-def _content_hash(kind: str, ndof: int, files: list[Path], model: ModelVariables) -> str:
+def _content_hash(kind: str, ndof: int, files: list[Path], model: ModelVariables,
+                  resources: Mapping[str, bytes]) -> str:
     h = hashlib.sha256()
+    for name in sorted(resources):
+        h.update(b"resource:" + name.encode() + b"\0" + resources[name])
     h.update(f"{kind}:{ndof}:fmi2:{platform.machine()}:".encode())
     h.update(repr(model.variables).encode())
     h.update(repr(model.relations).encode())
@@ -107,11 +116,27 @@ def _content_hash(kind: str, ndof: int, files: list[Path], model: ModelVariables
     return h.hexdigest()
 
 
-def build_fmu(kind: str, ndof: int, build_dir: Path | None = None) -> BuiltFMU:
-    """Build (or take from the cache) the `kind` FMU for `ndof` joints."""
-    model = model_variables(kind, ndof)
+def default_resources(kind: str, model: ModelVariables) -> dict[str, bytes]:
+    """The files of an FMU's resources/ when none are given: the player's table holds the
+    start pose its variables' controller counterparts start from (the working arm's)."""
+    if kind != "player":
+        return {}
+    from .player_table import TABLE_FILE, hold_table
+    from .variables import WORKING_ARMS
+    q = WORKING_ARMS.get(model.ndof, {}).get("controller", {}).get("q_ref", [0.0] * model.ndof)
+    return {TABLE_FILE: hold_table(q).csv().encode()}
+
+
+def build_fmu(kind: str, ndof: int, build_dir: Path | None = None,
+              starts: Mapping[str, object] | None = None,
+              resources: Mapping[str, bytes] | None = None) -> BuiltFMU:
+    """Build (or take from the cache) the `kind` FMU for `ndof` joints, with start values
+    `starts` (variable -> value; default the working arm's) and the files `resources`
+    (name -> bytes) in its resources/ folder (default: default_resources)."""
+    model = model_variables(kind, ndof, starts)
+    resources = default_resources(kind, model) if resources is None else dict(resources)
     files = _source_files(kind)
-    digest = _content_hash(kind, ndof, files, model)
+    digest = _content_hash(kind, ndof, files, model, resources)
     guid = codegen.model_guid(model, digest)
     build_dir = Path(build_dir or os.environ.get("CYCLE_RUNNER_BUILD_DIR") or DEFAULT_BUILD_DIR)
     target = build_dir / f"{kind}-n{ndof}-{digest[:16]}" / f"{model.model_name}.fmu"
@@ -128,6 +153,9 @@ def build_fmu(kind: str, ndof: int, build_dir: Path | None = None) -> BuiltFMU:
         binaries.mkdir(parents=True)
         for f in files:
             shutil.copyfile(f, sources / f.name)
+        for name, data in resources.items():
+            (root / "resources" / name).parent.mkdir(parents=True, exist_ok=True)
+            (root / "resources" / name).write_bytes(data)
         (sources / "variables.h").write_text(codegen.variables_header(model, guid))
         (sources / "variables.c").write_text(codegen.variables_source(model))
         c_files = sorted(p.name for p in sources.glob("*.c"))

@@ -15,7 +15,7 @@ in Python, with the same messages.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Mapping, Sequence, Union
 
 import numpy as np
@@ -387,8 +387,9 @@ PLANT_RELATIONS = (
 MAX_INTERNAL_STEP = 2.5e-4
 
 
-def plant_variables(n: int) -> ModelVariables:
-    """Elastic-joint arm (Spong's model) with contact force and torque error."""
+def plant_variables(n: int, starts: Mapping[str, object] | None = None) -> ModelVariables:
+    """Elastic-joint arm (Spong's model) with contact force and torque error; start values
+    `starts` (base name -> value), else the working arm of n joints (WORKING_ARMS)."""
     v = _arm_parameters(n) + [
         Variable("link_viscous", "Real", "parameter", (n,), 0.0, "N.m.s/rad", "link-side viscous friction",
                  min=0.0, max=1e4),
@@ -445,7 +446,8 @@ def plant_variables(n: int) -> ModelVariables:
         Variable("saturated", "Real", "output", (n,), None, "1", "1 where the command exceeded tau_max"),
         Variable("energy", "Real", "output", (), None, "J", "kinetic + gravitational + spring energy"),
     ]
-    return ModelVariables("CycleRunnerPlant", f"{n}-DOF elastic-joint arm", n, tuple(v), PLANT_RELATIONS)
+    return ModelVariables("CycleRunnerPlant", f"{n}-DOF elastic-joint arm", n,
+                          _with_starts(v, _starts(n, "plant", starts)), PLANT_RELATIONS)
 
 
 # Bounds of the controller's inputs: far beyond any motion, so that only a broken master
@@ -455,8 +457,9 @@ _SPEED_IN = 1e4      # rad/s
 _ACCEL_IN = 1e6      # rad/s2
 
 
-def controller_variables(n: int) -> ModelVariables:
-    """Trajectory controller: the laws of cycle_runner.laws, their shared and own gains."""
+def controller_variables(n: int, starts: Mapping[str, object] | None = None) -> ModelVariables:
+    """Trajectory controller: the laws of cycle_runner.laws, their shared and own gains; start
+    values `starts` (base name -> value), else the working arm of n joints (WORKING_ARMS)."""
     from .laws import controller_relations, law_variables
     v = _arm_parameters(n) + law_variables(n) + [
         Variable("tau_max", "Real", "parameter", (n,), 1e3, "N.m", "torque limit the MPC saturates at",
@@ -475,8 +478,54 @@ def controller_variables(n: int) -> ModelVariables:
         Variable("fuzzy", "Real", "output", (n,), None, "1/s2", "fuzzy compensation P"),
         Variable("disturbance", "Real", "output", (n,), None, "N.m", "disturbance estimate in joint torque"),
     ]
-    return ModelVariables("CycleRunnerController", f"{n}-DOF sliding-mode trajectory controller", n, tuple(v),
-                          controller_relations())
+    return ModelVariables("CycleRunnerController", f"{n}-DOF sliding-mode trajectory controller", n,
+                          _with_starts(v, _starts(n, "controller", starts)), controller_relations())
+
+
+def player_variables(n: int, starts: Mapping[str, object] | None = None) -> ModelVariables:
+    """Reference player: one cycle's controller reference and contact force from a table."""
+    v = [
+        Variable("table", "String", "parameter", (), "reference.csv", "",
+                 "CSV file in the FMU's resources/ folder: a header time,q_ref[1],..,F_contact[3], "
+                 "then rows at uniformly spaced times (docs/fmus/player.md)"),
+        Variable("periodic", "Boolean", "parameter", (), True, "",
+                 "true: the table repeats (period = rows x spacing); false: its last row holds"),
+        Variable("q_ref", "Real", "output", (n,), None, "rad", "reference angle q_d (motor side)"),
+        Variable("dq_ref", "Real", "output", (n,), None, "rad/s", "reference velocity q_d'"),
+        Variable("ddq_ref", "Real", "output", (n,), None, "rad/s2", "reference acceleration q_d''"),
+        Variable("F_contact", "Real", "output", (3,), None, "N", "contact force in the base frame"),
+    ]
+    return ModelVariables("CycleRunnerPlayer", f"{n}-DOF reference player (one assembly cycle)", n,
+                          _with_starts(v, _starts(n, "player", starts)))
+
+
+def _starts(n: int, kind: str, starts: Mapping[str, object] | None) -> Mapping[str, object]:
+    """The start values of an FMU: the given ones, else the working arm of n joints (WORKING_ARMS)."""
+    if starts is not None:
+        return starts
+    return WORKING_ARMS.get(n, {}).get(kind, {})
+
+
+def _start_value(v: Variable, value: object) -> Start:
+    """A start value in the variable's type and shape (nested lists for a matrix)."""
+    convert = _CONVERT[v.type]
+    if not v.shape:
+        return convert(np.asarray(value).item() if isinstance(value, np.ndarray) else value)
+    a = np.asarray(value, dtype=float if v.type == "Real" else object)
+    if a.shape != v.shape:
+        raise ValueError(f"start of {v.name}: shape {a.shape}, expected {v.shape}")
+    return [convert(x) for x in a] if len(v.shape) == 1 else [[convert(x) for x in row] for row in a]
+
+
+def _with_starts(variables: Sequence[Variable], starts: Mapping[str, object]) -> tuple[Variable, ...]:
+    """The variables with their start values replaced by `starts` (base name -> value).
+    KeyError for a name the FMU does not have or a variable that takes no start value."""
+    by_name = {v.name: v for v in variables}
+    for name in starts:
+        if name not in by_name or by_name[name].causality not in ("parameter", "input"):
+            raise KeyError(f"no parameter or input {name!r} to give a start value")
+    return tuple(replace(v, start=_start_value(v, starts[v.name])) if v.name in starts else v
+                 for v in variables)
 
 
 def __getattr__(name: str):
@@ -486,3 +535,190 @@ def __getattr__(name: str):
         from .laws import LAW_CODES
         return LAW_CODES
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+# The start values of the FMUs built for 2 and 4 joints: each a working arm, so that the
+# FMUs wired name for name hold its start pose with no other values set. 4 joints: the
+# paper's 4-DOF arm (robot paper_4dof) with scenarios/closed_curve.yaml's FASTSMC gains
+# and disturbances, at the curve's start pose; 2 joints: scenarios/two_link.yaml's arm,
+# gains and torque error, at its initial pose. The plant gets the nominal arm (no inertial
+# uncertainty); the controller's reference inputs and the player hold the start pose
+# (motor side). Other numbers of joints keep the generic starts above.
+# Generated by cycle_runner.fmu_parameters.working_arms_source(); tests/test_defaults.py
+# checks that it still equals what those scenarios give.
+# BEGIN WORKING_ARMS
+WORKING_ARMS: dict[int, dict[str, dict[str, object]]] = {
+    2: {
+        "plant": {
+            "dh_a": [1.0, 1.0],
+            "dh_alpha": [0.0, 0.0],
+            "dh_d": [0.0, 0.0],
+            "dh_offset": [0.0, 0.0],
+            "dh_modified": 0,
+            "mass": [1.0, 1.0],
+            "com": [[-0.5, 0.0, 0.0], [-0.5, 0.0, 0.0]],
+            "inertia": [[0.0, 0.08333333333333333, 0.08333333333333333, 0.0, 0.0, 0.0], [0.0, 0.08333333333333333, 0.08333333333333333, 0.0, 0.0, 0.0]],
+            "gravity": [0.0, -9.81, 0.0],
+            "motor_inertia": [0.0, 0.0],
+            "motor_viscous": [0.0, 0.0],
+            "motor_coulomb": [0.0, 0.0],
+            "coulomb_velocity": 0.01,
+            "link_viscous": [0.0, 0.0],
+            "link_coulomb": [0.0, 0.0],
+            "stiffness": [1000000.0, 1000000.0],
+            "spring_damping": [0.0, 0.0],
+            "tau_max": [1000.0, 1000.0],
+            "q0": [0.5, 0.5],
+            "tool_point": [0.0, 0.0, 0.0],
+            "contact_point": [0.0, 0.0, 0.0],
+            "contact_link": 2,
+            "rigid": True,
+            "substeps": 4,
+            "torque_error_amplitude": 0.2,
+            "torque_error_shape": 2,
+            "torque_error_period": 2.0,
+            "torque_error_width": 0.5,
+            "torque_noise": 0.0,
+            "noise_seed": 1,
+            "encoder_counts": 0,
+            "tau": [15.563810208500062, 2.650182810283226],
+            "F_contact": [0.0, 0.0, 0.0],
+        },
+        "controller": {
+            "dh_a": [1.0, 1.0],
+            "dh_alpha": [0.0, 0.0],
+            "dh_d": [0.0, 0.0],
+            "dh_offset": [0.0, 0.0],
+            "dh_modified": 0,
+            "mass": [1.0, 1.0],
+            "com": [[-0.5, 0.0, 0.0], [-0.5, 0.0, 0.0]],
+            "inertia": [[0.0, 0.08333333333333333, 0.08333333333333333, 0.0, 0.0, 0.0], [0.0, 0.08333333333333333, 0.08333333333333333, 0.0, 0.0, 0.0]],
+            "gravity": [0.0, -9.81, 0.0],
+            "motor_inertia": [0.0, 0.0],
+            "motor_viscous": [0.0, 0.0],
+            "motor_coulomb": [0.0, 0.0],
+            "coulomb_velocity": 0.01,
+            "tau_max": [1000.0, 1000.0],
+            "law": 3,
+            "lambda": 5.0,
+            "psi": 1.0,
+            "filter_tau": 0.005,
+            "smc_k": 8.0,
+            "smc_phi": 0.005,
+            "stsmc_omega0": 40.0,
+            "beta": 5.0,
+            "eps_phi": 0.0003,
+            "beta0": 1.99,
+            "k0": 3.0,
+            "r0": 3.0,
+            "gamma": 5.0,
+            "mu": 0.2,
+            "eps": 3.0,
+            "L_min": 0.05,
+            "L_max": 50.0,
+            "r_max": 500.0,
+            "fuzzy_scale_sigma": 60.0,
+            "fuzzy_scale_dsigma": 6.0,
+            "fuzzy_alpha": 3.0,
+            "fuzzy_rho": 1.4,
+            "fuzzy_delta": 500.0,
+            "fuzzy_psi_max": 10.0,
+            "mpc_kp": [100.0, 100.0],
+            "mpc_kd": [20.0, 20.0],
+            "pd_kp": 2500.0,
+            "pd_kd": 100.0,
+            "q": [0.5, 0.5],
+            "dq": [0.0, 0.0],
+            "q_ref": [0.5, 0.5],
+            "dq_ref": [0.0, 0.0],
+            "ddq_ref": [0.0, 0.0],
+        },
+    },
+    4: {
+        "plant": {
+            "dh_a": [0.0, 0.15, 0.15, 0.05],
+            "dh_alpha": [1.5707963267948966, 0.0, 0.0, 0.0],
+            "dh_d": [0.25, 0.0, 0.0, 0.0],
+            "dh_offset": [0.0, 0.0, 0.0, 0.0],
+            "dh_modified": 0,
+            "mass": [0.45, 0.3, 0.5, 0.1],
+            "com": [[0.0, -0.1, 0.0], [-0.075, 0.0, 0.0], [-0.06, 0.0, 0.0], [-0.02, 0.0, 0.0]],
+            "inertia": [[0.0024375, 0.00018750000000000006, 0.0024375, 0.0, 0.0, 0.0], [8e-05, 0.0006025, 0.0006025, 0.0, 0.0, 0.0], [0.00013333333333333334, 0.0010041666666666667, 0.0010041666666666667, 0.0, 0.0, 0.0], [6.6666666666666675e-06, 2.416666666666667e-05, 2.416666666666667e-05, 0.0, 0.0, 0.0]],
+            "gravity": [0.0, 0.0, -9.81],
+            "motor_inertia": [0.02, 0.03, 0.02, 0.02],
+            "motor_viscous": [0.05, 0.05, 0.05, 0.05],
+            "motor_coulomb": [0.05, 0.05, 0.05, 0.05],
+            "coulomb_velocity": 0.01,
+            "link_viscous": [0.0, 0.0, 0.0, 0.0],
+            "link_coulomb": [0.0, 0.0, 0.0, 0.0],
+            "stiffness": [300.0, 420.0, 300.0, 300.0],
+            "spring_damping": [0.2, 0.3, 0.2, 0.02],
+            "tau_max": [6.0, 8.4, 6.0, 6.0],
+            "q0": [8.57252759403147e-17, 0.47838436715617805, -1.9366833868198121, -0.11249730713126249],
+            "tool_point": [0.0, 0.0, 0.0],
+            "contact_point": [0.0, 0.0, 0.0],
+            "contact_link": 4,
+            "rigid": False,
+            "substeps": 4,
+            "torque_error_amplitude": 0.2,
+            "torque_error_shape": 1,
+            "torque_error_period": 2.0,
+            "torque_error_width": 0.5,
+            "torque_noise": 0.0,
+            "noise_seed": 1,
+            "encoder_counts": 0,
+            "tau": [0.0, 1.045808206156741, 0.06607633582086762, -1.5448275641308458e-34],
+            "F_contact": [0.0, 0.0, 0.0],
+        },
+        "controller": {
+            "dh_a": [0.0, 0.15, 0.15, 0.05],
+            "dh_alpha": [1.5707963267948966, 0.0, 0.0, 0.0],
+            "dh_d": [0.25, 0.0, 0.0, 0.0],
+            "dh_offset": [0.0, 0.0, 0.0, 0.0],
+            "dh_modified": 0,
+            "mass": [0.45, 0.3, 0.5, 0.1],
+            "com": [[0.0, -0.1, 0.0], [-0.075, 0.0, 0.0], [-0.06, 0.0, 0.0], [-0.02, 0.0, 0.0]],
+            "inertia": [[0.0024375, 0.00018750000000000006, 0.0024375, 0.0, 0.0, 0.0], [8e-05, 0.0006025, 0.0006025, 0.0, 0.0, 0.0], [0.00013333333333333334, 0.0010041666666666667, 0.0010041666666666667, 0.0, 0.0, 0.0], [6.6666666666666675e-06, 2.416666666666667e-05, 2.416666666666667e-05, 0.0, 0.0, 0.0]],
+            "gravity": [0.0, 0.0, -9.81],
+            "motor_inertia": [0.02, 0.03, 0.02, 0.02],
+            "motor_viscous": [0.05, 0.05, 0.05, 0.05],
+            "motor_coulomb": [0.05, 0.05, 0.05, 0.05],
+            "coulomb_velocity": 0.01,
+            "tau_max": [6.0, 8.4, 6.0, 6.0],
+            "law": 3,
+            "lambda": 20.0,
+            "psi": 1.0,
+            "filter_tau": 0.005,
+            "smc_k": 8.0,
+            "smc_phi": 0.005,
+            "stsmc_omega0": 40.0,
+            "beta": 5.0,
+            "eps_phi": 0.003,
+            "beta0": 1.99,
+            "k0": 3.0,
+            "r0": 3.0,
+            "gamma": 5.0,
+            "mu": 0.2,
+            "eps": 450.0,
+            "L_min": 0.05,
+            "L_max": 2000.0,
+            "r_max": 500.0,
+            "fuzzy_scale_sigma": 60.0,
+            "fuzzy_scale_dsigma": 6.0,
+            "fuzzy_alpha": 3.0,
+            "fuzzy_rho": 1.4,
+            "fuzzy_delta": 500.0,
+            "fuzzy_psi_max": 10.0,
+            "mpc_kp": [100.0, 100.0, 100.0, 100.0],
+            "mpc_kd": [20.0, 20.0, 20.0, 20.0],
+            "pd_kp": 2500.0,
+            "pd_kd": 100.0,
+            "q": [8.57252759403147e-17, 0.4808743866946465, -1.9364631323670758, -0.11249730713126249],
+            "dq": [0.0, 0.0, 0.0, 0.0],
+            "q_ref": [8.57252759403147e-17, 0.4808743866946465, -1.9364631323670758, -0.11249730713126249],
+            "dq_ref": [0.0, 0.0, 0.0, 0.0],
+            "ddq_ref": [0.0, 0.0, 0.0, 0.0],
+        },
+    },
+}
+# END WORKING_ARMS

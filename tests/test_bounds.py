@@ -94,7 +94,7 @@ class CInstance:
     accepted and what it logged."""
 
     def __init__(self, kind: str, n: int):
-        self.fmu = FMUInstance(build_fmu(kind, n), f"walk-{kind}")
+        self.fmu = FMUInstance(build_fmu(kind, n, starts={}), f"walk-{kind}")  # the generic starts
         self.model = self.fmu.built.model
         self.by_name = {s.name: s for s in self.model.scalars()}
 

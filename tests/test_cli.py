@@ -198,10 +198,10 @@ def test_killed_run_keeps_every_finished_cycle(tmp_path):
     assert all(p.name == "cycle-05.mcap.part" for p in run_dir.glob("*.part"))
 
 
-def test_build_exports_both_fmus(tmp_path, capsys):
+def test_build_exports_the_three_fmus(tmp_path, capsys):
     assert main(["build", "--ndof", "3", "--out", str(tmp_path)]) == 0
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == ["CycleRunnerController.fmu", "CycleRunnerPlant.fmu"]
+    assert names == ["CycleRunnerController.fmu", "CycleRunnerPlant.fmu", "CycleRunnerPlayer.fmu"]
     with zipfile.ZipFile(tmp_path / "CycleRunnerPlant.fmu") as z:
         md = z.read("modelDescription.xml").decode()
     assert [f'name="q[{k}]"' in md for k in (1, 2, 3, 4)] == [True, True, True, False]

@@ -217,7 +217,6 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 {
     Instance *inst;
     int k;
-    (void)fmuResourceLocation;
     (void)visible;
     if (!functions || !functions->allocateMemory || !functions->freeMemory) return NULL;
     inst = (Instance *)functions->allocateMemory(1, sizeof(Instance));
@@ -226,6 +225,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     inst->cb = *functions;
     inst->logging_on = loggingOn ? 1 : 0;
     strncpy(inst->instance_name, instanceName ? instanceName : "", STRING_MAX - 1);
+    if (fmuResourceLocation)
+        strncpy(inst->resource_location, fmuResourceLocation, sizeof inst->resource_location - 1);
     if (!instanceName || !instanceName[0]) {
         log_error(inst, "fmi2Instantiate: an instance name is required");
         functions->freeMemory(inst);
@@ -253,6 +254,7 @@ void fmi2FreeInstance(fmi2Component c)
 {
     Instance *inst = (Instance *)c;
     if (!inst) return;
+    if (inst->model_memory) inst->cb.freeMemory(inst->model_memory);
     inst->cb.freeMemory(inst);
 }
 

@@ -40,6 +40,11 @@ typedef struct {
     fmi2CallbackFunctions cb;
     int logging_on;
     const char *string_ptr[N_STRING + 1];   /* returned by fmi2GetString */
+    /* The fmuResourceLocation URI given to fmi2Instantiate ("" if none), and memory a
+     * model allocates with cb.allocateMemory for data read from its resources (not part
+     * of the FMU state: it must not change after it is read); the layer frees it. */
+    char resource_location[4096];
+    void *model_memory;
 } Instance;
 
 /* Model states, as bits, for the per-function masks. */
