@@ -34,7 +34,9 @@ EXIT_CODES = ("Exit codes: 0 done; 1 a cycle stopped: an FMU error, or the plant
 # Commands that live in their own sub-package: name -> "module:function", the function taking
 # the arguments after the command name and returning the exit code (its own parser, errors as
 # one line, exit 2, like the others). Imported only when used, so `cycle-runner --help` stays fast.
-SUBCOMMANDS: dict[str, str] = {}
+SUBCOMMANDS: dict[str, str] = {
+    "export": ".export.command:main",
+}
 COMMANDS = ("run", "build", "validate", *SUBCOMMANDS)
 
 DESCRIPTION = """\
@@ -106,11 +108,16 @@ def _run_parser() -> argparse.ArgumentParser:
 def _build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="cycle-runner build",
-        description="Build the controller and plant FMUs (FMI 2.0 co-simulation, linux64 binary "
-                    "and sources) and, with --out, copy them to a folder for another tool.")
+        description="Build the controller, plant and reference-player FMUs (FMI 2.0 co-simulation, "
+                    "linux64 binary and sources) and, with --out, copy them to a folder for another "
+                    "tool. Their start values are a working arm (4 joints: the paper's arm with the "
+                    "closed-curve gains; 2 joints: the two-link case); with --scenario, that "
+                    "scenario's arm, gains, disturbances and first cycle (the player's table), so "
+                    "each FMU alone is that arm. 'cycle-runner export' adds an SSP archive.")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--ndof", type=int, default=None, help="number of joints (default: 4)")
-    g.add_argument("--scenario", type=Path, help="take the number of joints from this scenario")
+    g.add_argument("--scenario", type=Path,
+                   help="bake this scenario's values in as the FMUs' start values (and its number of joints)")
     p.add_argument("--out", type=_directory, metavar="DIR", help="copy the .fmu files here")
     return p
 
@@ -215,22 +222,45 @@ def _refuse_run(args) -> int:
 
 
 def cmd_build(args) -> int:
-    from .fmus import BuildError, build_fmu, export_fmus
+    from .fmus import KINDS, BuildError, build_fmu, export_fmus
     ndof = args.ndof
     if args.scenario is not None:
         s = _load(args.scenario)
         if s is None:
             return 2
-        ndof = s.ndof
+        return _build_scenario(s, args.out)
     ndof = 4 if ndof is None else ndof
     if ndof < 1:
         print("error: --ndof must be at least 1", file=sys.stderr)
         return 2
     try:
-        paths = export_fmus(ndof, args.out) if args.out else [build_fmu(k, ndof).path for k in ("controller", "plant")]
+        paths = export_fmus(ndof, args.out) if args.out else [build_fmu(k, ndof).path for k in KINDS]
     except BuildError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
+    for p in paths:
+        print(p)
+    return 0
+
+
+def _build_scenario(scenario, out: Path | None) -> int:
+    """build --scenario: the FMUs with the scenario's cycle 1 baked in as their start values."""
+    import shutil
+    from .export.bake import ExportError, bake_cycle, build_baked
+    from .fmus import BuildError
+    from .scenario import ScenarioError
+    try:
+        built = build_baked(bake_cycle(scenario))
+    except (ScenarioError, ExportError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except BuildError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 3
+    paths = [b.path for b in built.values()]
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        paths = [Path(shutil.copyfile(p, out / p.name)) for p in paths]
     for p in paths:
         print(p)
     return 0

@@ -464,6 +464,11 @@ def controller_variables(n: int, starts: Mapping[str, object] | None = None) -> 
     v = _arm_parameters(n) + law_variables(n) + [
         Variable("tau_max", "Real", "parameter", (n,), 1e3, "N.m", "torque limit the MPC saturates at",
                  min=0.0, max=1e6, min_exclusive=True),
+        # a run's controller carries its states from cycle to cycle (and from the hold)
+        Variable("warm_state", "String", "parameter", (), "", "",
+                 "file in resources/ holding an fmi2SerializeFMUstate of this controller (e.g. a "
+                 "cycle-runner run's after a cycle): initialisation takes its law states and its "
+                 "outputs from it; empty: start cold"),
         Variable("q", "Real", "input", (n,), 0.0, "rad", "measured joint angle (motor side)",
                  min=-_ANGLE_IN, max=_ANGLE_IN),
         Variable("dq", "Real", "input", (n,), 0.0, "rad/s", "measured joint velocity", min=-_SPEED_IN, max=_SPEED_IN),

@@ -24,6 +24,7 @@
 
 #include "arm_variables.h"
 #include "law.h"
+#include "resources.h"
 
 /* The law of a law code; NULL for a code outside the table. */
 static const LawOps *law_of(int code)
@@ -161,11 +162,67 @@ static fmi2Status evaluate(Instance *inst, int capture)
 /* ---------------------------------------------------------------------- */
 /* Hooks of the FMI layer. */
 
+/* An fmi2SerializeFMUstate of this FMU: the FMI layer's 48-byte header (magic, size, GUID),
+ * then the InstanceData. */
+#define SERIALIZED_HEADER 48
+static int finite_doubles(const void *p, size_t bytes);
+#define SERIALIZED_MAGIC 0x43524653u
+
+/* Start warm from the serialized state in resources/<warm_state>: its law states and its
+ * outputs (a master coupling Jacobi holds the controller's last tau over the first step),
+ * with the constants just derived from the parameters. The state must be of a controller
+ * with the same arm and shared gains (the GUID differs with the start values: not checked). */
+static fmi2Status warm_start(Instance *inst)
+{
+    const char *name = inst->d.s[VR_warm_state];
+    ModelData fresh = inst->d.m;
+    InstanceData *saved;
+    unsigned int magic;
+    size_t size, k;
+    char *bytes = read_resource(inst, "warm state", name, &size);
+    if (!bytes)
+        return fmi2Error;
+    memcpy(&magic, bytes, sizeof magic);
+    if (size != SERIALIZED_HEADER + sizeof(InstanceData) || magic != SERIALIZED_MAGIC) {
+        log_error(inst, "warm_state %s is not a serialized state of this controller (%lu bytes, %lu expected)",
+                  name, (unsigned long)size, (unsigned long)(SERIALIZED_HEADER + sizeof(InstanceData)));
+        inst->cb.freeMemory(bytes);
+        return fmi2Error;
+    }
+    saved = (InstanceData *)inst->cb.allocateMemory(1, sizeof(InstanceData));
+    if (!saved) {
+        inst->cb.freeMemory(bytes);
+        log_error(inst, "warm_state %s: out of memory", name);
+        return fmi2Error;
+    }
+    memcpy(saved, bytes + SERIALIZED_HEADER, sizeof(InstanceData));
+    inst->cb.freeMemory(bytes);
+    if (saved->m.law != fresh.law || memcmp(&saved->m.arm, &fresh.arm, sizeof fresh.arm) != 0
+        || memcmp(&saved->m.motor_inertia, &fresh.motor_inertia,
+                  offsetof(ModelData, smc) - offsetof(ModelData, motor_inertia)) != 0) {
+        log_error(inst, "warm_state %s was saved by a controller with another law, arm or shared gains", name);
+        inst->cb.freeMemory(saved);
+        return fmi2Error;
+    }
+    inst->d.m = saved->m;
+    for (k = 0; k < N_REAL; k++)
+        if (REAL_CAUSALITY[k] == CAUSALITY_OUTPUT) inst->d.r[k] = saved->r[k];
+    inst->cb.freeMemory(saved);
+    if (!model_check_state(inst) || !finite_doubles(inst->d.r, sizeof inst->d.r)) {
+        log_error(inst, "warm_state %s holds values that are not finite", name);
+        inst->d.m = fresh;
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
 fmi2Status model_initialize(Instance *inst)
 {
     if (!validate(inst))
         return fmi2Error;
     derive(inst);
+    if (inst->d.s[VR_warm_state][0])
+        return warm_start(inst);
     /* Outputs at the start time; a law's initial captures happen at the first doStep. */
     return evaluate(inst, 0);
 }

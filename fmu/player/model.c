@@ -18,51 +18,11 @@
 #include <string.h>
 
 #include "instance.h"
+#include "resources.h"
 
 /* model_memory: a header of three doubles (rows, t0, dt), then rows x PLAYER_COLUMNS values. */
 #define HEADER 3
 #define ON_ROW 1e-6
-
-static int hex_digit(int c)
-{
-    if (c >= '0' && c <= '9') return c - '0';
-    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-    return -1;
-}
-
-/* The file path of resources/<name> from the fmuResourceLocation URI (file:///dir,
- * file:/dir, file://localhost/dir, percent-encoded). Returns 0 with a message if it cannot. */
-static int resource_path(Instance *inst, const char *name, char *out, size_t size)
-{
-    const char *p = inst->resource_location;
-    size_t n = 0;
-    if (!p[0]) {
-        log_error(inst, "the importer gave no resource location: cannot read the table %s", name);
-        return 0;
-    }
-    if (strncmp(p, "file://localhost/", 17) == 0) p += 16;
-    else if (strncmp(p, "file://", 7) == 0) p += 7;
-    else if (strncmp(p, "file:", 5) == 0) p += 5;
-#ifdef _WIN32
-    if (p[0] == '/' && isalpha((unsigned char)p[1]) && p[2] == ':') p++;
-#endif
-    for (; *p && n + 1 < size; p++) {
-        if (*p == '%' && hex_digit(p[1]) >= 0 && hex_digit(p[2]) >= 0) {
-            out[n++] = (char)(16 * hex_digit(p[1]) + hex_digit(p[2]));
-            p += 2;
-        } else {
-            out[n++] = *p;
-        }
-    }
-    if (n > 0 && out[n - 1] != '/' && n + 1 < size) out[n++] = '/';
-    if (n + strlen(name) + 1 > size) {
-        log_error(inst, "the table path is too long: %s%s", inst->resource_location, name);
-        return 0;
-    }
-    strcpy(out + n, name);
-    return 1;
-}
 
 /* The next line of text from *cursor (without its end of line), or NULL at the end. */
 static char *next_line(char **cursor)
@@ -190,40 +150,10 @@ fail:
 
 static int load_table(Instance *inst, const char *name)
 {
-    char path[4096 + PLAYER_NAME_MAX];
-    char *text;
-    long size;
-    FILE *f;
+    size_t size;
     int ok;
-    if (!name[0] || strlen(name) >= PLAYER_NAME_MAX || strstr(name, "..") || name[0] == '/' || name[0] == '\\') {
-        log_error(inst, "parameter table = '%s' must name a file inside the FMU's resources/ folder", name);
-        return 0;
-    }
-    if (!resource_path(inst, name, path, sizeof path)) return 0;
-    f = fopen(path, "rb");
-    if (!f) {
-        log_error(inst, "cannot open the table %s (looked for %s)", name, path);
-        return 0;
-    }
-    if (fseek(f, 0, SEEK_END) != 0 || (size = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) {
-        fclose(f);
-        log_error(inst, "cannot read the table %s", name);
-        return 0;
-    }
-    text = (char *)inst->cb.allocateMemory((size_t)size + 1, 1);
-    if (!text) {
-        fclose(f);
-        log_error(inst, "table %s: out of memory for %ld bytes", name, size);
-        return 0;
-    }
-    if (fread(text, 1, (size_t)size, f) != (size_t)size) {
-        fclose(f);
-        inst->cb.freeMemory(text);
-        log_error(inst, "cannot read the table %s", name);
-        return 0;
-    }
-    fclose(f);
-    text[size] = '\0';
+    char *text = read_resource(inst, "table", name, &size);
+    if (!text) return 0;
     ok = parse_table(inst, name, text);
     inst->cb.freeMemory(text);
     return ok;
