@@ -84,7 +84,8 @@ def _run_parser() -> argparse.ArgumentParser:
         prog="cycle-runner", description=DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="learning methods (--learning, scenario: cycle.learning):\n" + learning_methods_text()
-               + "\n\nOther commands: 'cycle-runner build --help', 'cycle-runner validate --help'.\n"
+               + "\n\nOther commands: 'cycle-runner build --help', 'cycle-runner validate --help', "
+               "'cycle-runner export --help'.\n"
                + EXIT_CODES + "\n" + _limits_text())
     p.add_argument("scenario", type=_scenario_file, nargs="?",
                    help="scenario YAML file (see scenarios/); not needed with --resume")
@@ -222,7 +223,7 @@ def _refuse_run(args) -> int:
 
 
 def cmd_build(args) -> int:
-    from .fmus import KINDS, BuildError, build_fmu, export_fmus
+    from .fmus import KINDS, BuildError, build_fmu
     ndof = args.ndof
     if args.scenario is not None:
         s = _load(args.scenario)
@@ -234,7 +235,8 @@ def cmd_build(args) -> int:
         print("error: --ndof must be at least 1", file=sys.stderr)
         return 2
     try:
-        paths = export_fmus(ndof, args.out) if args.out else [build_fmu(k, ndof).path for k in KINDS]
+        built = [build_fmu(k, ndof) for k in KINDS]
+        paths = _deliver(built, args.out) if args.out else [b.path for b in built]
     except BuildError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
@@ -243,9 +245,15 @@ def cmd_build(args) -> int:
     return 0
 
 
+def _deliver(built: list, out: Path) -> list[Path]:
+    """Copy built FMUs into `out`, each with its reference results (documentation/cross-check/)."""
+    from .export.crosscheck import add_cross_check
+    out.mkdir(parents=True, exist_ok=True)
+    return [add_cross_check(b, out / b.path.name) for b in built]
+
+
 def _build_scenario(scenario, out: Path | None) -> int:
     """build --scenario: the FMUs with the scenario's cycle 1 baked in as their start values."""
-    import shutil
     from .export.bake import ExportError, bake_cycle, build_baked
     from .fmus import BuildError
     from .scenario import ScenarioError
@@ -257,10 +265,7 @@ def _build_scenario(scenario, out: Path | None) -> int:
     except BuildError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
-    paths = [b.path for b in built.values()]
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        paths = [Path(shutil.copyfile(p, out / p.name)) for p in paths]
+    paths = _deliver(list(built.values()), out) if out is not None else [b.path for b in built.values()]
     for p in paths:
         print(p)
     return 0

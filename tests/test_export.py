@@ -36,8 +36,14 @@ def test_the_folder_holds_three_fmus_the_archive_a_readme_and_two_scripts(export
     for text in ("## libcosim", "## Ecos", "## Other tools", "python run_libcosim.py short_cycle-cycle01.ssp",
                  "1000 rows every 0.001 s", "the unlearned reference"):
         assert text in readme, text
+    with zipfile.ZipFile(out / "short_cycle-cycle01.ssp") as ssp:
+        inside = {n: ssp.read(n) for n in ssp.namelist() if n.endswith(".fmu")}
     for fmu in ("CycleRunnerController.fmu", "CycleRunnerPlant.fmu", "CycleRunnerPlayer.fmu"):
         assert validate(out / fmu) == []
+        # the archive holds the delivered FMUs, reference results included
+        assert inside[f"resources/{fmu}"] == (out / fmu).read_bytes()
+        with zipfile.ZipFile(out / fmu) as z:
+            assert f"documentation/cross-check/{fmu[:-4]}_ref.csv" in z.namelist()
     # the scripts import only their engine and the standard library
     for script in ("run_libcosim.py", "run_ecos.py"):
         assert "cycle_runner" not in (out / script).read_text()

@@ -281,7 +281,8 @@ def test_fmus_run_in_fmpys_own_simulate_fmu_from_their_start_values():
     initialise and step; the plant's energy rises by exactly the motor's work."""
     from fmpy import simulate_fmu
 
-    plant = simulate_fmu(str(build_fmu("plant", 2).path), stop_time=0.5, step_size=1e-3,
+    # the generic start values (a 2-joint build starts as the two-link arm holding its pose)
+    plant = simulate_fmu(str(build_fmu("plant", 2, starts={}).path), stop_time=0.5, step_size=1e-3,
                          output_interval=1e-3,
                          start_values={"tau[1]": 0.1, "torque_error_amplitude": 0.0,
                                        "spring_damping[1]": 0.0, "spring_damping[2]": 0.0})
@@ -289,7 +290,7 @@ def test_fmus_run_in_fmpys_own_simulate_fmu_from_their_start_values():
     gained = plant["energy"][-1] - plant["energy"][0]
     assert plant["q[1]"][-1] > 0.3
     assert abs(gained - work) < 1e-8 * work               # measured 3.4e-11 relative
-    ctrl = simulate_fmu(str(build_fmu("controller", 2).path), stop_time=0.1, step_size=1e-3,
+    ctrl = simulate_fmu(str(build_fmu("controller", 2, starts={}).path), stop_time=0.1, step_size=1e-3,
                         output_interval=1e-3, start_values={"law": LAWS["smc"], "q_ref[1]": 0.01})
     # q = 0 below q_ref = 0.01: the SMC pushes joint 1 up, saturated switching k = 8
     assert ctrl["tau[1]"][-1] > 0 and np.isfinite(ctrl["tau[1]"]).all()

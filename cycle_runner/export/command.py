@@ -2,8 +2,8 @@
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Sequence
 
@@ -51,6 +51,7 @@ def main(argv: Sequence[str]) -> int:
     from ..fmus import BuildError
     from ..scenario import ScenarioError, load_scenario
     from .bake import ExportError, bake_cycle, build_baked
+    from .crosscheck import add_cross_check
     from .readme import readme
     from .scripts import ECOS, LIBCOSIM
     from .ssp import write_ssp
@@ -78,7 +79,8 @@ def main(argv: Sequence[str]) -> int:
     out.mkdir(parents=True, exist_ok=True)
     names = {}
     for kind, built in fmus.items():
-        shutil.copyfile(built.path, out / built.path.name)
+        # the delivered FMUs carry their reference results; the archive takes these copies
+        fmus[kind] = replace(built, path=add_cross_check(built, out / built.path.name))
         names[kind] = built.path.name
         print(out / built.path.name)
     ssp_name = f"{scenario.name}-cycle{cycle:02d}.ssp"
