@@ -110,12 +110,11 @@ def fmu_start_values(scenario: "Scenario", *, true_arm: ArmModel | None = None,
     """{kind: {variable: start value}} of the three FMUs for `scenario`.
 
     The plant: the true arm `true_arm` (default: the nominal one), the scenario's
-    disturbances, at rest at the start pose; its inputs tau the torque holding that pose
-    and F_contact `first_force` (default 0). The controller: the nominal arm, law and
+    disturbances, at rest at the start pose; its input F_contact `first_force` (default 0;
+    tau keeps its start value 0: an importer sets it from the controller). The controller: the nominal arm, law and
     gains; its measured inputs the start pose's motor angles, its reference inputs
     `first_row` [q_ref, dq_ref, ddq_ref] (3n,) (default: holding the start pose). The
     player: its table's file name and whether it repeats."""
-    from .robot import gravity_torque
     s = scenario
     n = s.robot.ndof
     arm = s.robot if true_arm is None else true_arm
@@ -124,7 +123,6 @@ def fmu_start_values(scenario: "Scenario", *, true_arm: ArmModel | None = None,
     q_m0 = start_pose(arm, q0)
     row = (np.concatenate([start_pose(s.robot, q0), np.zeros(2 * n)]) if first_row is None
            else np.asarray(first_row, float))
-    plant["tau"] = gravity_torque(arm, q0[None, :])[0]
     plant["F_contact"] = np.zeros(3) if first_force is None else np.asarray(first_force, float)
     controller.update({"q": q_m0, "dq": np.zeros(n), "q_ref": row[:n], "dq_ref": row[n:2 * n],
                        "ddq_ref": row[2 * n:]})

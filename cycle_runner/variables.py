@@ -586,7 +586,6 @@ WORKING_ARMS: dict[int, dict[str, dict[str, object]]] = {
             "torque_noise": 0.0,
             "noise_seed": 1,
             "encoder_counts": 0,
-            "tau": [15.563810208500062, 2.650182810283226],
             "F_contact": [0.0, 0.0, 0.0],
         },
         "controller": {
@@ -672,7 +671,6 @@ WORKING_ARMS: dict[int, dict[str, dict[str, object]]] = {
             "torque_noise": 0.0,
             "noise_seed": 1,
             "encoder_counts": 0,
-            "tau": [0.0, 1.045808206156741, 0.06607633582086762, -1.5448275641308458e-34],
             "F_contact": [0.0, 0.0, 0.0],
         },
         "controller": {

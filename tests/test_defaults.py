@@ -57,18 +57,33 @@ def test_wired_with_start_values_only_they_hold_the_start_pose(n, kinds):
     assert np.abs(r["tool"] - TOOL[n]).max() < tool_bound
     # the arm is real: the controller carries its weight (the old zero-length arm needed none)
     assert np.abs(r["tau"][-1]).max() > 1.0
-    assert np.allclose(r["tau"][-1], WORKING_ARMS[n]["plant"]["tau"], rtol=0.25, atol=0.1)
+    assert np.allclose(r["tau"][-1], _gravity(n), rtol=0.25, atol=0.1)
 
 
 @pytest.mark.parametrize("n", [2, 4])
-def test_the_plant_alone_in_simulate_fmu_holds_still(n):
-    """simulate_fmu with no inputs and no start values: the plant's tau starts at the torque
-    that holds the start pose, so over 50 ms it barely moves (the torque error: < 1e-3 rad)."""
-    path = build_fmu("plant", n).path
-    result = simulate_fmu(str(path), stop_time=0.05, step_size=1e-3, output_interval=1e-3,
-                          output=[f"q_link[{k + 1}]" for k in range(n)])
-    q = np.column_stack([result[f"q_link[{k + 1}]"] for k in range(n)])
-    assert np.abs(q - WORKING_ARMS[n]["plant"]["q0"]).max() < 1e-3
+def test_the_controller_alone_in_simulate_fmu_carries_the_arms_weight(n):
+    """simulate_fmu with no inputs and no start values set: the controller's measured and
+    reference inputs start at the start pose, so its torque is the one holding the arm there."""
+    path = build_fmu("controller", n).path
+    result = simulate_fmu(str(path), stop_time=0.01, step_size=1e-3, output_interval=1e-3,
+                          output=[f"tau[{k + 1}]" for k in range(n)])
+    tau = np.column_stack([result[f"tau[{k + 1}]"] for k in range(n)])
+    weight = _gravity(n)
+    assert np.abs(weight).max() > 1.0
+    # rigid 2 joints: the same to rounding; the elastic 4-DOF controller evaluates its model at
+    # the motor angles, which the springs' wind-up puts off the links' (measured 2.5 % on joint 3)
+    assert np.allclose(tau, weight, rtol=0.05, atol=1e-3)
+    if n == 2:
+        assert np.allclose(tau, weight, rtol=1e-9, atol=0)
+
+
+def _gravity(n: int) -> np.ndarray:
+    """The torque holding the working arm at its start pose (the nominal model's gravity)."""
+    from cycle_runner.robot import gravity_torque
+    from cycle_runner.scenario import load_scenario
+    name = {2: "two_link.yaml", 4: "closed_curve.yaml"}[n]
+    q0 = np.array(WORKING_ARMS[n]["plant"]["q0"])
+    return gravity_torque(load_scenario(ROOT / "scenarios" / name).robot, q0[None, :])[0]
 
 
 def _starts(fmu: Path) -> dict[str, str]:

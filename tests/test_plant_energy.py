@@ -22,7 +22,7 @@ H = 1e-3
 @pytest.fixture(scope="module")
 def plant_fmu(tmp_path_factory):
     from cycle_runner.fmus import build_fmu
-    built = build_fmu("plant", N, build_dir=tmp_path_factory.mktemp("fmus"))
+    built = build_fmu("plant", N, build_dir=tmp_path_factory.mktemp("fmus"), starts={})  # the generic starts
     md = read_model_description(str(built.path))
     return md, extract(str(built.path), unzipdir=str(tmp_path_factory.mktemp("plant")))
 

@@ -8,6 +8,10 @@ def readme(baked: BakedCycle, ssp_name: str, fmu_names: dict[str, str]) -> str:
     s = baked.scenario
     n, h, steps = s.ndof, s.cosim.step, baked.steps
     kind = "repeats (a closed cycle)" if baked.table.periodic else "holds its last row after the end"
+    warm = ("The controller starts from the state in its `resources/warm_state.bin`, which its "
+            "parameter `warm_state` names: the state the run's controller had at this cycle's start "
+            "(set `warm_state` to \"\" for a cold start)." if baked.warm_state else
+            "The controller starts cold, as the run's did (no pre-cycle hold).")
     return f"""\
 # {s.name}, cycle {baked.cycle}: three FMUs and an SSP archive
 
@@ -49,8 +53,11 @@ or with the `cosim` command-line tool: `cosim run {ssp_name}`. libcosim reads th
 step from the default experiment's `com.opensimulationplatform` annotation ({h!r} s) and
 applies the parameter set. Its coupling is Jacobi (every FMU steps from t_k on the others'
 outputs at t_k, so the plant holds the controller's previous torque), and it counts time in
-whole nanoseconds, as cycle-runner's own master does: with `cosim.coupling: jacobi` the run
-equals cycle-runner's, bit for bit.
+whole nanoseconds, as cycle-runner's own master does: it equals cycle-runner's master with
+`cosim.coupling: jacobi` on a clock starting with the cycle, bit for bit. A cycle-runner run
+keeps one controller clock over the hold and all cycles, so its cycle K sees step sizes that
+differ by rounding; measured on a 1 s cycle: 3e-13 rad for cycle 1 after a 0.2 s hold,
+6e-6 rad for cycle 2.
 
 ## Ecos
 
@@ -62,18 +69,16 @@ python run_ecos.py {ssp_name} --out q_ecos.csv
 The script creates `EcosSimulation(step_size={h!r}, ssp_path=...)` and initialises with the
 parameter set `scenario`. Ecos is Jacobi too but keeps a floating-point clock
 (t_k+1 = t_k + h): its communication points differ from the nanosecond grid by rounding,
-which the sliding-mode laws amplify to a small difference from cycle-runner (see
-cycle-runner's tests/test_export_engines.py for the figure); on a step that is a power of
-two (e.g. 2^-9 s) both clocks are exact and the runs agree bit for bit.
+which the sliding-mode laws amplify to a small difference from cycle-runner (measured on a
+1 s cycle: 2e-12 rad from a cold start, 2e-7 rad from cycle 2's warm start); on a step that
+is a power of two (e.g. 2^-9 s) both clocks are exact and the runs agree bit for bit.
 
 ## Other tools
 
-Any SSP 1.0 importer (e.g. OMSimulator: `OMSimulator {ssp_name}`) or any FMI 2.0
-co-simulation master can run the three FMUs: connect them as above and step at {h!r} s.
+Any SSP 1.0 importer (not tested here; e.g. OMSimulator: `OMSimulator {ssp_name}`) or any
+FMI 2.0 co-simulation master can run the three FMUs: connect them as above and step at
+{h!r} s. {warm}
 The player's outputs depend on time only, so its place in a Gauss-Seidel order does not
 matter; put the controller before the plant for cycle-runner's default coupling
-(`gauss-seidel`), or step all at once for Jacobi. A cycle-runner run holds the start pose
-for `cosim.hold` s before cycle 1 and carries the controller's state from cycle to cycle;
-the exported system starts every FMU from its start values, so its cycle is the cycle as
-run by a fresh controller.
+(`gauss-seidel`), or step all at once for Jacobi.
 """
