@@ -140,3 +140,18 @@ def test_a_missing_out_or_a_bad_scenario_is_one_line_and_exit_2(tmp_path, capsys
     assert main(["export", str(bad), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"error: {bad}:") and "\n" not in err
+
+
+def test_a_run_of_another_set_up_is_refused(tmp_path, capsys):
+    import json
+    path = short_closed_curve(tmp_path)
+    run = tmp_path / "run"
+    run.mkdir()
+    meta = {"scenario": "short_cycle", "law": "fastsmc", "step": 0.001, "sources_sha256": "0" * 64}
+    np.savez(run / "cycle-01.state.npz", u=np.zeros((1000, 4)), meta=np.array(json.dumps(meta)))
+    assert main(["export", str(path), "--out", str(tmp_path / "out"), "--run", str(run), "--cycle", "1"]) == 2
+    assert capsys.readouterr().err.strip() == f"error: --run {run}: the scenario or robot file changed since the run"
+    np.savez(run / "cycle-01.state.npz", u=np.zeros((1000, 4)), meta=np.array(json.dumps(dict(meta, law="smc"))))
+    assert main(["export", str(path), "--out", str(tmp_path / "out"), "--run", str(run)]) == 2
+    assert capsys.readouterr().err.strip() == (f"error: --run {run}: the run was made with law 'smc', "
+                                               "the scenario has 'fastsmc'")

@@ -46,6 +46,16 @@ class BakedCycle:
         return len(self.table.t)
 
 
+def _sources_digest(scenario: Scenario) -> str:
+    """SHA-256 over the scenario's source files, as a run's state files record it
+    (AssemblyRun.sources_digest)."""
+    import hashlib
+    h = hashlib.sha256()
+    for src in scenario.sources:
+        h.update(src.path.name.encode() + b"\0" + src.text.encode() + b"\0")
+    return h.hexdigest()
+
+
 def run_correction(scenario: Scenario, run_dir: Path, cycle: int,
                    steps: int) -> tuple[np.ndarray, bytes | None]:
     """(u, controller state): the correction u (steps, n) rad cycle `cycle` of the run in
@@ -65,6 +75,8 @@ def run_correction(scenario: Scenario, run_dir: Path, cycle: int,
         if meta.get(key) != want:
             raise ExportError(f"--run {run_dir}: the run was made with {key} {meta.get(key)!r}, "
                               f"the scenario has {want!r}")
+    if meta.get("sources_sha256") != _sources_digest(scenario):
+        raise ExportError(f"--run {run_dir}: the scenario or robot file changed since the run")
     if cycle == 1:
         return np.zeros((steps, scenario.ndof)), None
     with np.load(run_dir / f"cycle-{cycle - 1:02d}.state.npz", allow_pickle=False) as z:
