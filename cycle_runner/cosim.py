@@ -374,7 +374,10 @@ class CoSimulation:
                 t_p = (kp0 + k) * h_ns / 1e9
                 t_c = (kc0 + k) * h_ns / 1e9
                 h_p = (kp0 + k + 1) * h_ns / 1e9 - t_p
-                h_c = (kc0 + k + 1) * h_ns / 1e9 - t_c
+                # The controller's clock runs on over the hold and the cycles; its step sizes are
+                # the cycle's own (as for the plant), so that every cycle sees the step sizes an
+                # engine starting that cycle at t = 0 gives (they differ from t_c's by rounding).
+                h_c = h_p
                 prow = pb + k * p_stride
                 crow = cb + k * c_stride
                 status = set_c(cc, vr_meas, n_meas, prow + meas_off)

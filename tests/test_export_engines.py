@@ -13,23 +13,18 @@ from the state the run's had (after the hold for cycle 1, after cycle 1 for cycl
 
 What decides the figures, all measured on this machine:
 
-- libcosim and the master on a clock from 0: bit for bit, both cycles. Both are Jacobi
-  with the plant holding the controller's previous torque, and both count time in whole
-  nanoseconds (t_k = k h_ns / 1e9, h_k = t_k+1 - t_k), so the FMUs see the same calls.
-- Ecos and the master: 1.6e-12 rad (cycle 1), 2.0e-7 rad (cycle 2). Ecos keeps a double
+- libcosim and cycle-runner: bit for bit, both cycles, against the run's record and the
+  master alike. Both are Jacobi with the plant holding the controller's previous torque,
+  both count time in whole nanoseconds (t_k = k h_ns / 1e9, h_k = t_k+1 - t_k), and the
+  run's controller, whose clock runs on over the hold and the cycles, is given each
+  cycle's own step sizes (cosim.CoSimulation), as an engine starting the cycle at 0 is.
+- Ecos and cycle-runner: 1.6e-12 rad (cycle 1), 6.5e-6 rad (cycle 2). Ecos keeps a double
   clock, t_k+1 = t_k + h, and passes h itself: its step sizes differ from h_k by ulps,
   which FASTSMC's states amplify, the more so from cycle 2's warm start with the push
-  (not within 1e-9 there; the grids, not the engine: on a common grid it is exact, below).
-- libcosim and the run's record: 2.6e-13 rad (cycle 1), 6.1e-6 rad (cycle 2). The run's
-  controller keeps one clock over the hold and the cycles (cycle 2 starts at its t =
-  1.2 s), so its step sizes h_k = t_k+1 - t_k are those of a clock at 1.2 s, not at 0:
-  they differ by ulps, and FASTSMC's states amplify that over the cycle. The master on
-  a clock from 0 with the same warm state equals libcosim bit for bit, so this is the
-  whole difference.
-- Where the time grids coincide, the runs are equal bit for bit: with no hold (the
-  controller's clock starts with the cycle) on a step of 2^-9 s (a whole number of
-  nanoseconds, and exact in double, so Ecos's sum is exact too), libcosim, Ecos and the
-  run's record of cycle 1 agree exactly.
+  (not within 1e-9 there: the grids, not the engine; on a common grid it is exact, below).
+- Where the time grids coincide, the runs are equal bit for bit: with no hold on a step of
+  2^-9 s (a whole number of nanoseconds, and exact in double, so Ecos's sum is exact too),
+  libcosim, Ecos and the run's record of cycle 1 agree exactly.
 """
 from __future__ import annotations
 
@@ -105,30 +100,21 @@ def case(tmp_path_factory):
 
 
 @pytest.mark.parametrize("cycle", [1, 2])
-def test_libcosim_equals_the_master_bit_for_bit(case, cycle):
+def test_libcosim_equals_the_run_and_the_master_bit_for_bit(case, cycle):
     records, results, masters = case
-    assert results[cycle]["libcosim"].shape == masters[cycle].shape == (1000, 4)
+    assert results[cycle]["libcosim"].shape == masters[cycle].shape == records[cycle - 1].shape == (1000, 4)
     assert np.array_equal(results[cycle]["libcosim"], masters[cycle])
-
-
-@pytest.mark.parametrize("cycle, bound", [(1, 1e-10), (2, 1e-6)])
-def test_ecos_is_within_its_clocks_rounding_of_the_master(case, cycle, bound):
-    records, results, masters = case
-    d = np.abs(results[cycle]["ecos"] - masters[cycle]).max()
-    assert 0.0 < d < bound     # measured 1.6e-12 (cycle 1), 2.0e-7 rad (cycle 2)
-
-
-def test_both_engines_reproduce_the_runs_cycles(case):
-    records, results, masters = case
-    for name in ("libcosim", "ecos"):
-        # cycle 1 after the 0.2 s hold: measured 2.6e-13 (libcosim), 1.4e-12 rad (Ecos)
-        assert np.abs(results[1][name] - records[0]).max() < 1e-9
-        # cycle 2: the run's controller clock at 1.2 s (module docstring): measured 6.1e-6 rad
-        # (libcosim), 6.1e-6 rad (Ecos)
-        d2 = np.abs(results[2][name] - records[1]).max()
-        assert 1e-7 < d2 < 1e-4
+    assert np.array_equal(results[cycle]["libcosim"], records[cycle - 1])
     # the exported cycle tracks the curve as the run's did
-    assert np.abs(records[1]).max() > 0.4
+    assert np.abs(records[cycle - 1]).max() > 0.4
+
+
+@pytest.mark.parametrize("cycle, bound", [(1, 1e-10), (2, 1e-4)])
+def test_ecos_is_within_its_clocks_rounding_of_the_run(case, cycle, bound):
+    records, results, masters = case
+    d = np.abs(results[cycle]["ecos"] - records[cycle - 1]).max()
+    assert 0.0 < d < bound     # measured 1.6e-12 (cycle 1), 6.5e-6 rad (cycle 2)
+    assert np.abs(results[cycle]["ecos"] - masters[cycle]).max() == d
 
 
 def test_on_a_dyadic_step_with_no_hold_all_agree_bit_for_bit(tmp_path):

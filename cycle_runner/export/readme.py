@@ -53,11 +53,8 @@ or with the `cosim` command-line tool: `cosim run {ssp_name}`. libcosim reads th
 step from the default experiment's `com.opensimulationplatform` annotation ({h!r} s) and
 applies the parameter set. Its coupling is Jacobi (every FMU steps from t_k on the others'
 outputs at t_k, so the plant holds the controller's previous torque), and it counts time in
-whole nanoseconds, as cycle-runner's own master does: it equals cycle-runner's master with
-`cosim.coupling: jacobi` on a clock starting with the cycle, bit for bit. A cycle-runner run
-keeps one controller clock over the hold and all cycles, so its cycle K sees step sizes that
-differ by rounding; measured on a 1 s cycle: 3e-13 rad for cycle 1 after a 0.2 s hold,
-6e-6 rad for cycle 2.
+whole nanoseconds, as cycle-runner's own master does: with `cosim.coupling: jacobi` the
+run's cycle and libcosim's agree bit for bit.
 
 ## Ecos
 
@@ -70,7 +67,7 @@ The script creates `EcosSimulation(step_size={h!r}, ssp_path=...)` and initialis
 parameter set `scenario`. Ecos is Jacobi too but keeps a floating-point clock
 (t_k+1 = t_k + h): its communication points differ from the nanosecond grid by rounding,
 which the sliding-mode laws amplify to a small difference from cycle-runner (measured on a
-1 s cycle: 2e-12 rad from a cold start, 2e-7 rad from cycle 2's warm start); on a step that
+1 s cycle: 2e-12 rad in cycle 1, 7e-6 rad in cycle 2 after the push); on a step that
 is a power of two (e.g. 2^-9 s) both clocks are exact and the runs agree bit for bit.
 
 ## Other tools
