@@ -36,6 +36,7 @@ EXIT_CODES = ("Exit codes: 0 done; 1 a cycle stopped: an FMU error, or the plant
 # one line, exit 2, like the others). Imported only when used, so `cycle-runner --help` stays fast.
 SUBCOMMANDS: dict[str, str] = {
     "paper": ".paper.cli:main",     # the source paper's study: every law on every case, report.md
+    "export": ".export.command:main",    # three FMUs and an SSP archive of one cycle
 }
 COMMANDS = ("run", "build", "validate", *SUBCOMMANDS)
 
@@ -87,7 +88,8 @@ def _run_parser() -> argparse.ArgumentParser:
         prog="cycle-runner", description=DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="learning methods (--learning, scenario: cycle.learning):\n" + learning_methods_text()
-               + "\n\nOther commands: 'cycle-runner build --help', 'cycle-runner validate --help'.\n"
+               + "\n\nOther commands: 'cycle-runner build --help', 'cycle-runner validate --help', "
+               "'cycle-runner export --help'.\n"
                + EXIT_CODES + "\n" + _limits_text())
     p.add_argument("scenario", type=_scenario_file, nargs="?",
                    help="scenario YAML file (see scenarios/); not needed with --resume")
@@ -111,11 +113,16 @@ def _run_parser() -> argparse.ArgumentParser:
 def _build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="cycle-runner build",
-        description="Build the controller and plant FMUs (FMI 2.0 co-simulation, linux64 binary "
-                    "and sources) and, with --out, copy them to a folder for another tool.")
+        description="Build the controller, plant and reference-player FMUs (FMI 2.0 co-simulation, "
+                    "linux64 binary and sources) and, with --out, copy them to a folder for another "
+                    "tool. Their start values are a working arm (4 joints: the paper's arm with the "
+                    "closed-curve gains; 2 joints: the two-link case); with --scenario, that "
+                    "scenario's arm, gains, disturbances and first cycle (the player's table), so "
+                    "each FMU alone is that arm. 'cycle-runner export' adds an SSP archive.")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--ndof", type=int, default=None, help="number of joints (default: 4)")
-    g.add_argument("--scenario", type=Path, help="take the number of joints from this scenario")
+    g.add_argument("--scenario", type=Path,
+                   help="bake this scenario's values in as the FMUs' start values (and its number of joints)")
     p.add_argument("--out", type=_directory, metavar="DIR", help="copy the .fmu files here")
     return p
 
@@ -220,22 +227,49 @@ def _refuse_run(args) -> int:
 
 
 def cmd_build(args) -> int:
-    from .fmus import BuildError, build_fmu, export_fmus
+    from .fmus import KINDS, BuildError, build_fmu
     ndof = args.ndof
     if args.scenario is not None:
         s = _load(args.scenario)
         if s is None:
             return 2
-        ndof = s.ndof
+        return _build_scenario(s, args.out)
     ndof = 4 if ndof is None else ndof
     if ndof < 1:
         print("error: --ndof must be at least 1", file=sys.stderr)
         return 2
     try:
-        paths = export_fmus(ndof, args.out) if args.out else [build_fmu(k, ndof).path for k in ("controller", "plant")]
+        built = [build_fmu(k, ndof) for k in KINDS]
+        paths = _deliver(built, args.out) if args.out else [b.path for b in built]
     except BuildError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
+    for p in paths:
+        print(p)
+    return 0
+
+
+def _deliver(built: list, out: Path) -> list[Path]:
+    """Copy built FMUs into `out`, each with its reference results (documentation/cross-check/)."""
+    from .export.crosscheck import add_cross_check
+    out.mkdir(parents=True, exist_ok=True)
+    return [add_cross_check(b, out / b.path.name) for b in built]
+
+
+def _build_scenario(scenario, out: Path | None) -> int:
+    """build --scenario: the FMUs with the scenario's cycle 1 baked in as their start values."""
+    from .export.bake import ExportError, bake_cycle, build_baked
+    from .fmus import BuildError
+    from .scenario import ScenarioError
+    try:
+        built = build_baked(bake_cycle(scenario))
+    except (ScenarioError, ExportError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except BuildError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 3
+    paths = _deliver(list(built.values()), out) if out is not None else [b.path for b in built.values()]
     for p in paths:
         print(p)
     return 0

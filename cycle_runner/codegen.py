@@ -383,7 +383,7 @@ def relations_source(model: ModelVariables) -> str:
         "                              void (*report)(void *ctx, const char *message), void *ctx)",
         "{",
         "    char msg[512];",
-        "    int bad = 0, k;",
+        "    int bad = 0" + (", k" if model.relations else "") + ";",  # no relations: no loop
         "    (void)r; (void)iv; (void)bv; (void)report; (void)ctx; (void)msg;",
         *body,
         "    return bad;",
@@ -477,7 +477,7 @@ def model_description_fmi3(model: ModelVariables, token: str, model_identifier: 
     Model Exchange (its sources: buildDescription.xml)."""
     scalars = model.scalars()
     vr3 = fmi3_value_references(model)
-    units = sorted({s.unit for s in scalars if s.unit})
+    units = sorted({s.unit for s in scalars if s.unit} | {"s"})   # "s": the time variable's
     derivative_of = {}
     for state in model.states:
         for ds, ss in zip(model.derivative(state).scalar_names(), model.variable(state).scalar_names()):

@@ -24,9 +24,10 @@ import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Mapping
 
 from . import codegen
-from .variables import ModelVariables, controller_variables, plant_variables
+from .variables import ModelVariables, controller_variables, plant_variables, player_variables
 
 def _fmu_root() -> Path:
     """fmu/ of the checkout, or the copy installed as the package data cycle_runner.fmu."""
@@ -48,7 +49,9 @@ def _default_build_dir() -> Path:
 
 
 DEFAULT_BUILD_DIR = _default_build_dir()
-KINDS = ("plant", "controller")
+# The player plays one cycle's reference and contact force from a table in its resources/.
+KINDS = ("plant", "controller", "player")
+ARM_KINDS = ("plant", "controller")   # the kinds built with fmu/arm/
 FMI_VERSIONS = ("2.0", "3.0")
 CFLAGS = ["-std=c99", "-O2", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra"]
 # Per platform: the flags it adds, the library suffix, its binaries/ folder by FMI version.
@@ -86,11 +89,14 @@ class BuiltFMU:
     platforms: tuple[str, ...] = ("linux64",)
 
 
-def model_variables(kind: str, ndof: int) -> ModelVariables:
+def model_variables(kind: str, ndof: int, starts: Mapping[str, object] | None = None) -> ModelVariables:
+    """The variables of a kind of FMU; start values `starts`, else the working arm's."""
     if kind == "plant":
-        return plant_variables(ndof)
+        return plant_variables(ndof, starts)
     if kind == "controller":
-        return controller_variables(ndof)
+        return controller_variables(ndof, starts)
+    if kind == "player":
+        return player_variables(ndof, starts)
     raise ValueError(f"unknown FMU kind {kind!r}; allowed: {', '.join(KINDS)}")
 
 
@@ -100,7 +106,7 @@ def _source_files(kind: str, fmi_version: str = "2.0") -> list[Path]:
                          "('pip install .' or 'pip install -e .' from its checkout)")
     layer = FMI_LAYER[fmi_version]
     files: list[Path] = []
-    for folder in (layer, "common", "arm", kind):  # with subfolders (controller/laws/), copied flat
+    for folder in (layer, "common", *(("arm",) if kind in ARM_KINDS else ()), kind):  # with subfolders (controller/laws/), copied flat
         files += sorted(p for p in (FMU_ROOT / folder).rglob("*") if p.suffix in (".c", ".h"))
     files += sorted((FMU_ROOT / "include" / layer).glob("*.h"))
     return files
@@ -133,8 +139,11 @@ def find_compiler() -> str:
 
 
 def _content_hash(kind: str, ndof: int, files: list[Path], model: ModelVariables,
-                  fmi_version: str = "2.0", platforms: tuple[str, ...] = ("linux64",)) -> str:
+                  fmi_version: str = "2.0", platforms: tuple[str, ...] = ("linux64",),
+                  resources: Mapping[str, bytes] | None = None) -> str:
     h = hashlib.sha256()
+    for name in sorted(resources or {}):
+        h.update(b"resource:" + name.encode() + b"\0" + resources[name])
     h.update(f"{kind}:{ndof}:fmi{fmi_version}:{platform.machine()}:".encode())
     h.update(repr(model.variables).encode())
     h.update(repr(model.relations).encode())
@@ -148,16 +157,31 @@ def _content_hash(kind: str, ndof: int, files: list[Path], model: ModelVariables
     return h.hexdigest()
 
 
+def default_resources(kind: str, model: ModelVariables) -> dict[str, bytes]:
+    """The files of an FMU's resources/ when none are given: the player's table holds the
+    start pose its variables' controller counterparts start from (the working arm's)."""
+    if kind != "player":
+        return {}
+    from .player_table import TABLE_FILE, hold_table
+    from .variables import WORKING_ARMS
+    q = WORKING_ARMS.get(model.ndof, {}).get("controller", {}).get("q_ref", [0.0] * model.ndof)
+    return {TABLE_FILE: hold_table(q).csv().encode()}
+
+
 def build_fmu(kind: str, ndof: int, build_dir: Path | None = None,
-              fmi_version: str = "2.0") -> BuiltFMU:
-    """Build (or take from the cache) the `kind` FMU for `ndof` joints, FMI 2.0 or 3.0."""
+              fmi_version: str = "2.0", starts: Mapping[str, object] | None = None,
+              resources: Mapping[str, bytes] | None = None) -> BuiltFMU:
+    """Build (or take from the cache) the `kind` FMU for `ndof` joints, FMI 2.0 or 3.0, with
+    start values `starts` (variable -> value; default the working arm's) and the files
+    `resources` (name -> bytes) in its resources/ folder (default: default_resources)."""
     if fmi_version not in FMI_VERSIONS:
         raise ValueError(f"unknown FMI version {fmi_version!r}; allowed: {', '.join(FMI_VERSIONS)}")
-    model = model_variables(kind, ndof)
+    model = model_variables(kind, ndof, starts)
+    resources = default_resources(kind, model) if resources is None else dict(resources)
     files = _source_files(kind, fmi_version)
     compilers = _platforms()
     platforms = tuple(compilers)
-    digest = _content_hash(kind, ndof, files, model, fmi_version, platforms)
+    digest = _content_hash(kind, ndof, files, model, fmi_version, platforms, resources)
     guid = codegen.model_guid(model, digest)
     build_dir = Path(build_dir or os.environ.get("CYCLE_RUNNER_BUILD_DIR") or DEFAULT_BUILD_DIR)
     tag = "" if fmi_version == "2.0" else "-fmi3"
@@ -173,6 +197,9 @@ def build_fmu(kind: str, ndof: int, build_dir: Path | None = None,
         sources.mkdir(parents=True)
         for f in files:
             shutil.copyfile(f, sources / f.name)
+        for name, data in resources.items():
+            (root / "resources" / name).parent.mkdir(parents=True, exist_ok=True)
+            (root / "resources" / name).write_bytes(data)
         (sources / "variables.h").write_text(codegen.variables_header(model, guid))
         (sources / "variables.c").write_text(codegen.variables_source(model))
         if fmi_version == "3.0":

@@ -43,7 +43,16 @@ typedef struct {
     int model_exchange;                     /* instantiated as fmi2ModelExchange */
     int stale;                              /* derivatives (and, in ME, outputs) not yet
                                                evaluated at the present time, states, inputs */
+    /* The fmuResourceLocation URI given to fmi2Instantiate ("" if none), and memory a
+     * model allocates with cb.allocateMemory for data read from its resources (not part
+     * of the FMU state: it must not change after it is read); the layer frees it. */
+    char resource_location[4096];
+    void *model_memory;
 } Instance;
+
+/* Memory for model code, through the importer's callbacks (zeroed, freed with model_free). */
+static inline void *model_alloc(Instance *inst, size_t count, size_t size) { return inst->cb.allocateMemory(count, size); }
+static inline void model_free(Instance *inst, void *p) { inst->cb.freeMemory(p); }
 
 /* Model states, as bits, for the per-function masks. */
 enum {

@@ -176,10 +176,12 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
 {
     Instance *inst;
     int k;
-    (void)resourcePath; (void)visible; (void)earlyReturnAllowed;
+    (void)visible; (void)earlyReturnAllowed;
     (void)requiredIntermediateVariables; (void)intermediateUpdate;
     inst = (Instance *)calloc(1, sizeof(Instance));
     if (!inst) return NULL;
+    if (resourcePath)
+        strncpy(inst->resource_location, resourcePath, sizeof inst->resource_location - 1);
     inst->environment = instanceEnvironment;
     inst->logger = logMessage;
     inst->logging_on = loggingOn ? 1 : 0;
@@ -247,7 +249,10 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
 
 void fmi3FreeInstance(fmi3Instance c)
 {
-    free(c);
+    Instance *inst = (Instance *)c;
+    if (!inst) return;
+    if (inst->model_memory) free(inst->model_memory);
+    free(inst);
 }
 
 fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,

@@ -11,6 +11,8 @@
 #ifndef INSTANCE_H
 #define INSTANCE_H
 
+#include <stdlib.h>
+
 #include "fmi3Functions.h"
 #include "variables.h"
 #include "model.h"
@@ -45,7 +47,16 @@ typedef struct {
     int stale;                              /* derivatives (and, in ME, outputs) not evaluated
                                                since the last change of time, states, inputs */
     const char *string_ptr[N_STRING + 1];   /* returned by fmi3GetString */
+    /* The resourcePath given to fmi3Instantiate* ("" if none: FMI 3 gives a path, not a URI),
+     * and memory a model allocates with model_alloc for data read from its resources (not
+     * part of the FMU state); the layer frees it. */
+    char resource_location[4096];
+    void *model_memory;
 } Instance;
+
+/* Memory for model code (FMI 3 has no allocation callbacks): zeroed, freed with model_free. */
+static inline void *model_alloc(Instance *inst, size_t count, size_t size) { (void)inst; return calloc(count, size); }
+static inline void model_free(Instance *inst, void *p) { (void)inst; free(p); }
 
 enum {
     STATE_INSTANTIATED = 1 << 0,
