@@ -86,8 +86,15 @@ def scenario_parameters(scenario: "Scenario", true_arm: ArmModel,
     from .laws import LAWS
     from .learning import LEARNERS
     gains = LAWS[s.controller.law].fmu_gains(s.controller, s.cosim.step, s.robot.ndof)
-    push: dict[str, object] = {"contact_link": plant["contact_link"], "contact_point": plant["contact_point"],
-                               **LEARNERS[s.cycle.learning].controller_parameters}
+    # Every push-observer parameter set: a run never takes the FMU's start values (the working
+    # arm's, whose default method compensates the push), only the declared defaults and the
+    # learning method's own settings.
+    from .variables import push_observer_variables
+    push: dict[str, object] = {v.name: (v.scalar_starts() if v.shape else v.start)
+                               for v in push_observer_variables(s.robot.ndof)
+                               if v.name not in ("stiffness", "contact_link", "contact_point")}
+    push.update({"contact_link": plant["contact_link"], "contact_point": plant["contact_point"],
+                 **LEARNERS[s.cycle.learning].controller_parameters})
     return plant, controller_parameters(s.robot, s.controller.law_code,
                                         {**generic_gains(s.robot.ndof), **gains}, push)
 
