@@ -4,8 +4,8 @@
 
 Runs the scenario as `cycle-runner` does (logs into a temporary folder) and prints
 the time spent building and initialising the FMUs, holding the start pose, in the
-co-simulation step loop, in learning between cycles and in writing the MCAP logs,
-per cycle and in total, with the step loop's cost per step and the logging cost per
+co-simulation step loop, in learning between cycles and in the MCAP logs (the writer
+process's time, beside the next cycle, and what the run waited for it), per cycle and in total, with the step loop's cost per step and the logging cost per
 message, and the bytes of each cycle's file. A second run without logs (as `--no-log`) gives
 the floor the logs add to: the logs' cost is the ratio of the two wall times, measured in this
 one run. benchmarks/log_cost.py splits one cycle's log by topic.
@@ -36,16 +36,22 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "closed_curve.yaml")
     ap.add_argument("--iterations", type=int, default=None)
+    ap.add_argument("--pairs", type=int, default=2, help="bare and logged runs, alternating (default 2)")
     args = ap.parse_args()
     scenario = with_overrides(load_scenario(args.scenario), iterations=args.iterations)
 
     timed_run(with_overrides(scenario, iterations=1), None)  # FMUs built and cached first
-    with tempfile.TemporaryDirectory() as tmp:
-        total, run, results = timed_run(scenario, Path(tmp))
-        messages = sum(sum(read_topic_counts(r.log_path).values()) for r in results)
-        sizes = [r.log_path.stat().st_size for r in results]
-    bare_total, bare, _ = timed_run(scenario, None)
-
+    # Bare and logged runs alternate (the machine's load drifts): the logs' cost is each
+    # pair's ratio, and the ratio of the sums.
+    bares, fulls = [], []
+    for _ in range(args.pairs):
+        bare_total, bare, _ = timed_run(scenario, None)
+        bares.append(bare_total)
+        with tempfile.TemporaryDirectory() as tmp:
+            total, run, results = timed_run(scenario, Path(tmp))
+            messages = sum(sum(read_topic_counts(r.log_path).values()) for r in results)
+            sizes = [r.log_path.stat().st_size for r in results]
+        fulls.append(total)
     t = run.times
     steps = run.steps * len(results)
     other = total - (t.setup + t.hold + t.cosim + t.learning + t.logging)
@@ -57,13 +63,18 @@ def main() -> None:
         print(f"{name:<22}{sec:>9.2f}{100 * sec / total:>7.1f}%")
     print(f"{'total':<22}{total:>9.2f}")
     print(f"co-simulation: {1e6 * t.cosim / steps:.1f} us per step")
-    print(f"logging: {messages} messages, {1e6 * t.logging / messages:.1f} us per message, "
-          f"{t.logging / max(t.cosim, 1e-9):.2f}x the co-simulation")
+    print(f"logging: {messages} messages; the writer process {t.log_writer:.2f} s "
+          f"({1e6 * t.log_writer / messages:.1f} us a message, {t.log_writer / max(t.cosim, 1e-9):.2f}x the "
+          f"co-simulation, beside the next cycle); on the run's critical path {t.logging:.2f} s")
     print(f"bytes per cycle: {sum(sizes) / len(sizes) / 1e6:.2f} MB (min {min(sizes) / 1e6:.2f}, "
           f"max {max(sizes) / 1e6:.2f}), {sum(sizes) / messages:.0f} bytes a message")
-    print(f"without logs: {bare_total:.2f} s (logs cost {total / bare_total:.2f}x the bare run)")
+    print(f"without logs: {bare_total:.2f} s, co-simulation {bare.times.cosim:.2f} s")
+    print("logs cost (full / --no-log, each pair): "
+          + ", ".join(f"{f:.2f}/{b:.2f} s = {f / b:.2f}x" for f, b in zip(fulls, bares))
+          + f"; all pairs {sum(fulls) / sum(bares):.2f}x the bare run")
     print("per cycle (s): " + ", ".join(
-        f"{r.figures.cycle}: sim {r.seconds['cosim']:.2f} log {r.seconds.get('logging', 0):.2f}"
+        f"{r.figures.cycle}: sim {r.seconds['cosim']:.2f} log {r.seconds.get('log_writer', 0):.2f} "
+        f"(waited {r.seconds.get('logging', 0):.2f})"
         for r in results))
 
 

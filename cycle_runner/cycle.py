@@ -126,7 +126,8 @@ class RunTimes:
     hold: float = 0.0
     cosim: float = 0.0
     learning: float = 0.0
-    logging: float = 0.0
+    logging: float = 0.0          # the logs' wall time on the run's critical path
+    log_writer: float = 0.0       # the writer process's own wall time (beside the next cycle)
 
 
 def build_reference(scenario: Scenario, arm: ArmModel) -> JointReference:
@@ -212,6 +213,14 @@ class AssemblyRun:
         self.sensor_rng = np.random.default_rng(s.uncertainty.seed + 1000)
         self.log_enabled = log and s.logging.enabled
         self.run_dir = run_dir
+        # Cycle k's log is written by another process while cycle k+1 runs (cycles()).
+        self._log_writer = None
+        if self.log_enabled and run_dir is not None:
+            from .log_writer import LogWriter
+            self._log_writer = LogWriter()
+        self._unsettled: dict[int, tuple] = {}      # cycle -> (its PendingLog, its state snapshot)
+        self._submitted: dict[int, float] = {}      # cycle -> when its log was handed over
+        self._ended = 0.0                           # when the last run_cycle returned
         # One origin for every cycle of the run so Foxglove overlays them: --epoch, else the
         # scenario's logging.epoch where it has one, else a fixed instant, so that the same
         # input gives the same log.
@@ -376,11 +385,42 @@ class AssemblyRun:
         a diverging plant) is yielded with its error and ends the run."""
         if self._next_cycle == 1:
             self.hold()
-        for i in range(self._next_cycle - 1, self.scenario.cycle.iterations):
-            result = self.run_cycle(i + 1)
-            yield result
-            if result.error is not None:
-                return
+        last = self.scenario.cycle.iterations
+        if self._log_writer is None:
+            for i in range(self._next_cycle - 1, last):
+                result = self.run_cycle(i + 1)
+                yield result
+                if result.error is not None:
+                    return
+            return
+        # Pipelined: cycle k+1 runs in a thread while cycle k's log is written by the writer
+        # process; cycle k is yielded (reported) once its log and state are on disk.
+        ahead: _Ahead | None = None
+        try:
+            k = self._next_cycle
+            result = self.run_cycle(k) if k <= last else None
+            while result is not None:
+                if result.error is None and k < last:
+                    ahead = _Ahead(self.run_cycle, k + 1)
+                submitted = self._submitted.pop(k, None)
+                settled = self._settle(result)
+                # What the run loses to cycle k's log: the part of its writing that does not
+                # fit beside cycle k+1 (for the last cycle, all of it).
+                if ahead is None and submitted is not None:
+                    result.seconds["logging"] += settled - submitted
+                    self.times.logging += settled - submitted
+                yield result
+                if ahead is None:
+                    return
+                result_k = result
+                result, ahead, k = ahead.join(), None, k + 1
+                if submitted is not None:
+                    stall = max(0.0, settled - self._ended)
+                    result_k.seconds["logging"] += stall
+                    self.times.logging += stall
+        finally:
+            if ahead is not None:       # interrupted, or the caller stopped: let it finish
+                ahead.join(raise_error=False)
 
     def run_cycle(self, cycle: int) -> CycleResult:
         """Cycle `cycle` (1-based) with the carried correction; learns from it for the next."""
@@ -411,6 +451,7 @@ class AssemblyRun:
         figures = self.figures(cycle, rec, correction, self.pushes[i], error is None)
         flags, worse = self.lost_control(cycle, figures) if error is None else ((), False)
         log_path = self.write_log(cycle, rec, figures, seconds)
+        pending = self._unsettled.pop(cycle, None)
         result = CycleResult(figures, rec, log_path, seconds, error, flags, worse)
         if error is None:
             t1 = time.perf_counter()
@@ -420,11 +461,17 @@ class AssemblyRun:
             c.history.append({"figures": figures.as_dict(), "flags": list(flags), "kept_previous": worse,
                               "log": log_path.name if log_path else None,
                               "tool": rec.tool[:rec.rows]})
-            self.save_state(cycle)
+            if pending is None:
+                self.save_state(cycle)
+            else:       # written when its log is on disk (_settle)
+                self._unsettled[cycle] = (pending, self._state_snapshot(cycle))
             c.history[-1].pop("tool")
+        elif pending is not None:
+            self._unsettled[cycle] = (pending, None)
         self.last_tool = rec.tool[:rec.rows].copy()
         if cycle == 1:
             self.first_tool = self.last_tool
+        self._ended = time.perf_counter()
         return result
 
     def lost_control(self, cycle: int, f: CycleFigures) -> tuple[tuple[str, ...], bool]:
@@ -477,6 +524,11 @@ class AssemblyRun:
         controller (uint8) the controller FMU's serialised state; tool (rows, 3) m this
         cycle's tool path; meta (a JSON string) the clocks, the sensor noise generator's
         state, the accepted and first errors and this cycle's figures and flags."""
+        snapshot = self._state_snapshot(cycle)
+        return None if snapshot is None else self._write_state(*snapshot)
+
+    def _state_snapshot(self, cycle: int) -> tuple[Path, dict] | None:
+        """save_state's file and arrays, taken now (the next cycle changes them)."""
         path = self.state_path(cycle)
         if path is None or not self.log_enabled:
             return None
@@ -494,6 +546,10 @@ class AssemblyRun:
                   "meta": np.array(json.dumps(meta))}
         arrays |= {f"learner.{k}": v for k, v in c.learner.items()}
         arrays |= {f"prev_learner.{k}": v for k, v in c.prev_learner.items()}
+        return path, {k: np.array(v) for k, v in arrays.items()}
+
+    @staticmethod
+    def _write_state(path: Path, arrays: dict) -> Path:
         tmp = path.with_name(path.name + ".part")
         with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
@@ -562,10 +618,15 @@ class AssemblyRun:
         from .logbook import write_cycle_file
         t0 = time.perf_counter()
         path = self.run_dir / f"cycle-{cycle:02d}.mcap"
-        write_cycle_file(path, rec, self.nominal, cycle, self.log_time_origin_ns,
-                         metadata=self.metadata(cycle, figures), attachments=self.attachments(),
-                         scene_rate_hz=self.scenario.logging.rate_3d)
-        seconds["logging"] = time.perf_counter() - t0
+        args = (path, rec, self.nominal, cycle, self.log_time_origin_ns)
+        kwargs = dict(metadata=self.metadata(cycle, figures), attachments=self.attachments(),
+                      scene_rate_hz=self.scenario.logging.rate_3d)
+        if self._log_writer is not None:
+            self._unsettled[cycle] = self._log_writer.submit(*args, **kwargs)
+        else:
+            write_cycle_file(*args, **kwargs)
+        self._submitted[cycle] = time.perf_counter()
+        seconds["logging"] = self._submitted[cycle] - t0
         self.times.logging += seconds["logging"]
         return path
 
@@ -585,8 +646,48 @@ class AssemblyRun:
     def attachments(self) -> list[tuple[str, bytes, str]]:
         return [(src.path.name, src.text.encode(), "application/yaml") for src in self.scenario.sources]
 
+    def _settle(self, result: CycleResult) -> float:
+        """Wait for the cycle's log to be on disk, then write its state file (so a state
+        file always has its log beside it)."""
+        got = self._unsettled.pop(result.figures.cycle, None)
+        if got is None:
+            return time.perf_counter()
+        pending, snapshot = got
+        pending.wait()
+        if snapshot is not None:
+            self._write_state(*snapshot)
+        result.seconds["log_writer"] = pending.writer_s
+        self.times.log_writer += pending.writer_s
+        return time.perf_counter()
+
     def free(self) -> None:
+        if self._log_writer is not None:
+            self._log_writer.close()
+            self._log_writer = None
         self.sim.free()
+
+
+class _Ahead:
+    """fn(*args) run in a thread; join() returns its result or raises what it raised."""
+
+    def __init__(self, fn, *args) -> None:
+        import threading
+        self._out: tuple = (None, None)
+        self._thread = threading.Thread(target=self._run, args=(fn, args), name="next-cycle", daemon=True)
+        self._thread.start()
+
+    def _run(self, fn, args) -> None:
+        try:
+            self._out = (fn(*args), None)
+        except BaseException as e:      # KeyboardInterrupt included: re-raised in join()
+            self._out = (None, e)
+
+    def join(self, raise_error: bool = True):
+        self._thread.join()
+        result, error = self._out
+        if error is not None and raise_error:
+            raise error
+        return result
 
 
 def _package_versions() -> dict[str, str]:

@@ -477,8 +477,13 @@ def encode_scene_contact(c: CycleFrame) -> Messages:
     return c.times(rows), texts()
 
 
-PATH_COLOR = (1.0, 0.6, 0.1)
-PATH_WHOLE_COLOR = (1.0, 0.6, 0.1, 0.35)
+# The traced path: red, a hue no link, the reference (green) or the push arrow (cyan) uses.
+PATH_COLOR = (0.95, 0.15, 0.15)
+PATH_WHOLE_COLOR = (0.95, 0.15, 0.15, 0.35)
+# The tool error drawn magnified about the reference: violet, its label in the same colour.
+ERROR_MAGNIFICATION = 10.0
+ERROR_COLOR = (0.5, 0.1, 1.0)
+ERROR_ENTITY = "error-x%g" % ERROR_MAGNIFICATION
 
 
 def encode_scene_path(c: CycleFrame) -> Messages:
@@ -527,6 +532,31 @@ def encode_scene_reference(c: CycleFrame) -> Messages:
         '"points":[]', '"points":[' + ref_pts + "]") + "]") % c.scene_stamps[0]
     whole = _line_entity_template("path-whole", PATH_WHOLE_COLOR, 0.002) % (c.scene_stamps[0], ",".join(_path_points(c)))
     return c.times(rows[:1]), ['{"deletions":[],"entities":[' + ref + "," + whole + "]}"]
+
+
+def encode_scene_error(c: CycleFrame) -> Messages:
+    """The cycle's tool error magnified ERROR_MAGNIFICATION times about the reference, once
+    at the first scene frame (lifetime 0; a seek gets this message as the topic's latest):
+    entity ``error-x10``, the line ``tool_ref + M (tool - tool_ref)`` (m, base frame) over
+    the scene rows, labelled "tool error x10" at the point of the largest error. A 1 mm
+    error is drawn 10 mm off the reference, so a cycle's error shows at the default camera
+    where the true path (within a few mm of the reference) lies on top of it."""
+    rows = c.scene_rows
+    if not len(rows):
+        return _NONE
+    ref = c.rec.tool_ref[rows]
+    err = c.rec.tool[rows] - ref
+    pts = ref + ERROR_MAGNIFICATION * err
+    line_pts = ",".join(_XYZ % r for r in _rows(_strs(pts, c.fmt), 3))
+    k = int(np.argmax(np.linalg.norm(err, axis=1)))
+    at = _strs(pts[k] + np.array([0.0, 0.0, 0.015]), c.fmt)
+    label = ('[{"pose":{"position":' + _XYZ % tuple(at) + ',"orientation":{"x":0,"y":0,"z":0,"w":1}},'
+             '"billboard":true,"font_size":14,"scale_invariant":true,"color":' + scene.color(ERROR_COLOR)
+             + ',"text":' + json.dumps("tool error x%g" % ERROR_MAGNIFICATION) + "}]")
+    line = scene.line([], ERROR_COLOR, 0.003).replace('"points":[]', '"points":[\x00]')
+    ent = scene.entity(BASE_FRAME, ERROR_ENTITY, False, lines="[" + line + "]", texts=label.replace("%", "%%"))
+    ent = ent.replace("\x00", line_pts.replace("%", "%%")) % c.scene_stamps[0]
+    return c.times(rows[:1]), ['{"deletions":[],"entities":[' + ent + "]}"]
 
 
 _LOG_T = ('{"timestamp":{%s},"level":%d,"message":%s,"name":"cycle_runner","file":"cycle_runner/logbook.py",'
@@ -615,6 +645,7 @@ TOPIC_TABLE: tuple[Topic, ...] = (
     Topic("/scene/contact", "foxglove.SceneUpdate", encode_scene_contact, ("t", "F_contact", "tool"), "scene"),
     Topic("/scene/path", "foxglove.SceneUpdate", encode_scene_path, ("t", "tool"), "scene"),
     Topic("/scene/reference", "foxglove.SceneUpdate", encode_scene_reference, ("t", "tool_ref", "tool"), "once"),
+    Topic("/scene/error", "foxglove.SceneUpdate", encode_scene_error, ("t", "tool", "tool_ref"), "once"),
 )
 # Topic -> schema name, in table order.
 TOPICS: dict[str, str] = {topic.name: topic.schema for topic in TOPIC_TABLE}
@@ -669,6 +700,7 @@ def _frame(record: CycleRecord, arm, cycle_index: int, log_time_origin_ns: int, 
         "log_time_origin_ns": str(c.origin),
         "numeric_rate_hz": "full" if numeric_rate_hz is None else repr(float(numeric_rate_hz)),
         "scene_rate_hz": repr(float(scene_rate_hz)),
+        "error_magnification": "%g" % ERROR_MAGNIFICATION,
         "saturated_steps": c.saturated_steps_text,
         "logbook_version": LOGBOOK_VERSION,
     }

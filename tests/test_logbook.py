@@ -320,6 +320,84 @@ def test_contact_arrow_and_path(logged):
         assert pts == [whole[k - 1], whole[k]]
 
 
+def test_magnified_error_trace_and_colours(logged):
+    """/scene/error: once, the reference plus ten times the tool error at the scene rows,
+    labelled with its factor at the largest error; path and error colours are no link's."""
+    from cycle_runner.foxglove_scene import CONTACT_COLOR, LINK_COLORS
+    from cycle_runner.logbook import ERROR_COLOR, ERROR_MAGNIFICATION, PATH_COLOR
+    _, rec, _, msgs = logged
+    upd = [m[3] for m in msgs if m[0] == "/scene/error"]
+    assert len(upd) == 1 and [e["id"] for e in upd[0]["entities"]] == ["error-x10"]
+    ent = upd[0]["entities"][0]
+    assert ERROR_MAGNIFICATION == 10.0 and ent["lifetime"] == {"sec": 0, "nsec": 0}
+    rows = list(range(0, 300, 20)) + [299]
+    pts = np.array([(p["x"], p["y"], p["z"]) for p in ent["lines"][0]["points"]])
+    want = rec.tool_ref[rows] + 10.0 * (rec.tool[rows] - rec.tool_ref[rows])
+    assert pts.shape == (16, 3) and np.abs(pts - want).max() < 1e-8
+    (label,) = ent["texts"]
+    assert label["text"] == "tool error x10"
+    k = int(np.argmax(np.linalg.norm(rec.tool[rows] - rec.tool_ref[rows], axis=1)))
+    at = label["pose"]["position"]
+    assert np.abs(np.array([at["x"], at["y"], at["z"] - 0.015]) - want[k]).max() < 1e-8
+    colour = ent["lines"][0]["color"]
+    assert (colour["r"], colour["g"], colour["b"]) == ERROR_COLOR
+    path_colour = [m[3] for m in msgs if m[0] == "/scene/path"][3]["entities"][0]["lines"][0]["color"]
+    assert (path_colour["r"], path_colour["g"], path_colour["b"]) == PATH_COLOR
+    for c in (PATH_COLOR, ERROR_COLOR):
+        for other in (*LINK_COLORS, CONTACT_COLOR, (0.2, 0.85, 0.3)):        # the reference's green
+            assert np.abs(np.subtract(c, other)).max() >= 0.3, (c, other)
+
+
+def test_writer_process_writes_the_bytes_of_an_inline_write(tmp_path, arm):
+    """A cycle written by the run's writer process (beside the next cycle) is the file the
+    same call writes in-process, byte for byte; the process dies with its run."""
+    from cycle_runner.log_writer import LogWriter
+    from cycle_runner.logbook import write_cycle_file
+    rec = make_record(arm)
+    meta = {"scenario": {"name": "stub"}}
+    write_cycle_file(tmp_path / "inline.mcap", rec, arm, 3, ORIGIN, metadata=meta, **OPTS)
+    writer = LogWriter()
+    try:
+        pending = writer.submit(tmp_path / "child.mcap", rec, arm, 3, ORIGIN, metadata=meta, **OPTS)
+        rec.q[:] = np.nan                 # the caller goes on with its arrays: the writer has a copy
+        assert pending.wait() == tmp_path / "child.mcap"
+        assert pending.stats.counts == EXPECTED
+        child_pid = writer._ready.result()
+        assert child_pid != os.getpid()
+    finally:
+        writer.close()
+    assert (tmp_path / "child.mcap").read_bytes() == (tmp_path / "inline.mcap").read_bytes()
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["child.mcap", "inline.mcap"]
+
+
+def test_writer_process_dies_with_its_run(tmp_path):
+    """A run killed by SIGKILL takes its writer process with it (no file it did not report)."""
+    code = ("import sys; sys.path[:0] = [%r]\n"
+            "from cycle_runner.log_writer import LogWriter\n"
+            "w = LogWriter(); print(w._ready.result(), flush=True); sys.stdin.read()\n" % str(ROOT))
+    p = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        child = int(p.stdout.readline())
+        os.kill(child, 0)                                  # alive
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(timeout=30)
+        deadline = time.monotonic() + 30
+        while Path(f"/proc/{child}").exists() and "Z" not in _proc_state(child):
+            assert time.monotonic() < deadline, "the writer outlived its run"
+            time.sleep(0.02)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+def _proc_state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, IndexError):
+        return "gone"
+
+
 def test_log_events(logged):
     logs = [m[3] for m in logged[3] if m[0] == "/log"]
     assert [(l["level"], l["timestamp"]["nsec"]) for l in logs] == [
