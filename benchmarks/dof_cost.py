@@ -20,8 +20,14 @@ measured in one quiet period (or one run) only.
 - max|q-q_ref|: the largest tracking error of the run (rad), a check that the loop
   is the intended one (an arm that does not follow is an error).
 
+- floor: the master's eight ctypes calls a macro-step (four get/set each side, the two
+  doSteps among them) made as fmi2GetReal calls of no variable: the cost of the calls
+  alone, so master - plant - ctrl - floor is the master's own Python work;
+
 and, per column, the per-joint slope (us per joint per step): the least-squares
-line through the figures of every n measured. "Alone" figures are a Python loop
+line through the figures of every n measured. With --callgrind, the plant's doStep is also
+counted in instructions (valgrind's callgrind, only inside its model_do_step, 200 steps from the
+start state): a figure the machine's load does not move. "Alone" figures are a Python loop
 calling the raw ctypes prototype the master uses, so they include the ~0.1 us of
 one ctypes call. The process is pinned to one CPU (--no-pin to leave it free).
 """
@@ -95,6 +101,7 @@ class Row:
     master: float     # us per macro-step
     plant: float      # us per plant doStep
     ctrl: float       # us per controller doStep
+    floor: float      # us for the macro-step's eight ctypes calls doing nothing
     evals: int        # dynamics evaluations per plant step
     error: float      # max |q - q_ref| over the run, rad
 
@@ -113,6 +120,22 @@ def time_do_step(inst: FMUInstance, state, steps: int, repeats: int) -> float:
         t0 = CLOCK()
         for k in range(steps):
             step(comp, k * H, H, 1)
+        return (CLOCK() - t0) / steps
+    return best(once, repeats)
+
+
+def time_call_floor(inst: FMUInstance, steps: int, repeats: int) -> float:
+    """Seconds for eight ctypes calls (fmi2GetReal of no variable): a macro-step's calls."""
+    comp, get = inst.component, inst.c_get_real
+    buf = np.zeros(1)
+    vr = np.zeros(1, np.uint32)
+    a, b = vr.ctypes.data, buf.ctypes.data
+
+    def once() -> float:
+        t0 = CLOCK()
+        for _ in range(steps):
+            get(comp, a, 0, b); get(comp, a, 0, b); get(comp, a, 0, b); get(comp, a, 0, b)
+            get(comp, a, 0, b); get(comp, a, 0, b); get(comp, a, 0, b); get(comp, a, 0, b)
         return (CLOCK() - t0) / steps
     return best(once, repeats)
 
@@ -156,9 +179,42 @@ def measure(n: int, rigid: bool, steps: int, repeats: int) -> Row:
     # Alone, from the start state, with the inputs the run left held
     t_plant = time_do_step(plant, start[1], steps, repeats)
     t_ctrl = time_do_step(ctrl, start[0], steps, repeats)
+    t_floor = time_call_floor(plant, steps, repeats)
     sim.free()
     us = 1e6
-    return Row(n, rigid, t_master * us, t_plant * us, t_ctrl * us, 4 * internal, error)
+    return Row(n, rigid, t_master * us, t_plant * us, t_ctrl * us, t_floor * us, 4 * internal, error)
+
+
+def plant_only(n: int, steps: int) -> None:
+    """The plant's doStep, `steps` times from its start state (the --callgrind inner run)."""
+    arm = generic_arm(n, False)
+    q0, ref = joint_reference(n, 2)
+    plant = FMUInstance(build_fmu("plant", n), f"plant{n}")
+    plant.set_parameters(plant_parameters(arm, q0, substeps=SUBSTEPS, torque_error_amplitude=0.0))
+    ctrl = FMUInstance(build_fmu("controller", n), f"ctrl{n}")
+    ctrl.set_parameters(controller_parameters(arm, LAWS["smc"], SMC_GAINS))
+    sim = CoSimulation(ctrl, plant, H)
+    sim.initialize(ref[0])
+    comp, step = plant.component, plant.c_do_step
+    for k in range(steps):
+        step(comp, k * H, H, 1)
+    sim.free()
+
+
+def callgrind_instructions(n: int, steps: int) -> float:
+    """Instructions per plant doStep (n elastic joints), counted by callgrind."""
+    import subprocess
+    import sys
+    import tempfile
+    build_fmu("plant", n), build_fmu("controller", n)          # built outside valgrind
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "cg.out")
+        subprocess.run(["valgrind", "--tool=callgrind", "--toggle-collect=model_do_step",
+                        f"--callgrind-out-file={out}", sys.executable, __file__, "--plant-only", str(n),
+                        "--steps", str(steps)], check=True, capture_output=True)
+        text = open(out).read()
+    total = re.search(r"^(?:summary|totals):\s+(\d+)", text, re.M)
+    return int(total.group(1)) / steps
 
 
 def slope(x: np.ndarray, y: np.ndarray) -> float:
@@ -172,7 +228,13 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=15, help="timed runs; the best is printed")
     ap.add_argument("--dofs", type=int, nargs="+", default=[2, 4, 6, 7], help="numbers of joints")
     ap.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU")
+    ap.add_argument("--callgrind", action="store_true",
+                    help="also count the plant doStep's instructions under valgrind (slow: ~1 min a DOF)")
+    ap.add_argument("--plant-only", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.plant_only:
+        plant_only(args.plant_only, args.steps)
+        return
     if not args.no_pin:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     dofs = sorted(set(args.dofs))
@@ -181,9 +243,12 @@ def main() -> None:
     for rigid in (False, True):
         rows = [measure(n, rigid, args.steps, args.repeats) for n in dofs]
         print(f"\n{'rigid' if rigid else 'elastic'} joints")
-        print(f"{'n':>3} {'master':>9} {'plant':>9} {'ctrl':>9} {'evals':>6} {'max|q-q_ref|':>13}")
+        print(f"{'n':>3} {'master':>9} {'plant':>9} {'ctrl':>9} {'floor':>9} {'own':>9} {'evals':>6} "
+              f"{'max|q-q_ref|':>13}")
         for r in rows:
-            print(f"{r.ndof:>3} {r.master:>9.2f} {r.plant:>9.2f} {r.ctrl:>9.2f} {r.evals:>6} {r.error:>13.4f}")
+            own = r.master - r.plant - r.ctrl - r.floor
+            print(f"{r.ndof:>3} {r.master:>9.2f} {r.plant:>9.2f} {r.ctrl:>9.2f} {r.floor:>9.2f} {own:>9.2f} "
+                  f"{r.evals:>6} {r.error:>13.4f}")
         if len(rows) > 1:
             x = np.array(dofs, float)
             print(f"{'us/joint':>9}"
@@ -191,6 +256,12 @@ def main() -> None:
                   f"{slope(x, np.array([r.plant for r in rows])):>10.2f}"
                   f"{slope(x, np.array([r.ctrl for r in rows])):>10.2f}"
                   f"   (least-squares slope, n = {dofs[0]}..{dofs[-1]})")
+    if args.callgrind:
+        cg_steps = 200
+        ir = [callgrind_instructions(n, cg_steps) for n in dofs]
+        print(f"\nplant doStep, elastic joints, instructions (callgrind, {cg_steps} steps): "
+              + ", ".join(f"{n}: {x:,.0f}" for n, x in zip(dofs, ir))
+              + f"; slope {slope(np.array(dofs, float), np.array(ir)):,.0f} a joint")
 
 
 if __name__ == "__main__":

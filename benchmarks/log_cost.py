@@ -111,6 +111,51 @@ def compression(rec, arm, rate, tmp: Path) -> None:
             print(f"  {name:<8}{chunk >> 20:>4}{1e3 * dt:>8.0f}{path.stat().st_size / 1e6:>8.2f}")
 
 
+def _round_significant(x: np.ndarray, digits: int) -> np.ndarray:
+    x = np.asarray(x, np.float64)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        e = np.floor(np.log10(np.abs(x)))
+        e[~np.isfinite(e)] = 0
+        f = 10.0 ** (digits - 1 - e)
+        out = np.rint(x * f) / f
+    return np.where(np.isfinite(out), out, x)
+
+
+def encodings(rec, arm, rate) -> None:
+    """The numeric topics' bytes a cycle in other encodings, against this log's JSON (9
+    significant digits, fixed width), each topic's messages compressed with zstd-1 in one
+    piece: JSON at fewer digits (the values rounded, the rest of the text alike), and the
+    same numbers as packed binary floats (what a protobuf or flatbuffer message of float64
+    or float32 fields holds, tags and headers left out: a lower bound for those encodings)."""
+    import zstandard
+    z = zstandard.ZstdCompressor(level=1)
+    c, _ = lb._frame(rec, arm, 1, ORIGIN, scene_rate_hz=rate)
+    topics = [(t.name, out.columns) for t in lb.TOPIC_TABLE
+              if isinstance(out := t.encode(c), lb.ColumnMessages)]
+    floats = {name: np.column_stack([x for x in cols.columns if x.dtype.kind == "f"]) for name, cols in topics}
+    print("numeric topics' bytes a cycle (zstd-1, MB; encode ms):")
+    rows = []
+    for label, digits in (("JSON, 9 digits (this log)", None), ("JSON, 7 digits", 7), ("JSON, 6 digits", 6),
+                          ("JSON, 5 digits", 5)):
+        t0 = time.perf_counter()
+        texts = []
+        for name, cols in topics:
+            if digits:
+                cols = lb.Columns(cols.template, [_round_significant(x, digits) if x.dtype.kind == "f" else x
+                                                  for x in cols.columns])
+            texts.append(render(cols)[0].tobytes())
+        dt = time.perf_counter() - t0
+        rows.append((label, sum(len(z.compress(b)) for b in texts), dt))
+    for label, dtype in (("binary float64", "<f8"), ("binary float32", "<f4")):
+        t0 = time.perf_counter()
+        blobs = [f.astype(dtype).tobytes() for f in floats.values()]
+        dt = time.perf_counter() - t0
+        rows.append((label, sum(len(z.compress(b)) for b in blobs), dt))
+    numbers = sum(f.size for f in floats.values())
+    for label, size, dt in rows:
+        print(f"  {label:<28}{size / 1e6:>7.2f} MB{1e3 * dt:>8.0f} ms{size / numbers:>7.2f} B a number")
+
+
 def foxglove_sdk(rec, arm, rate, tmp: Path) -> None:
     try:
         import foxglove
@@ -146,6 +191,7 @@ def main() -> None:
         per_topic(rec, arm, rate)
         whole_file(rec, arm, rate, Path(tmp))
         compression(rec, arm, rate, Path(tmp))
+        encodings(rec, arm, rate)
         foxglove_sdk(rec, arm, rate, Path(tmp))
 
 

@@ -100,7 +100,7 @@ def make_record(arm, steps=STEPS, capacity=None, seed=1) -> CycleRecord:
 OPTS = dict(link_transforms=stub_link_transforms, scene_rate_hz=50.0, )
 
 # 300 rows at 1 ms: numeric every row; scene rows 0, 20, ..., 280 and the last (299) = 16;
-# the constant scene entities (links, reference curve) once; /log events: start, j2 on,
+# the constant scene entities (links, reference curve, magnified error) once; /log events: start, j2 on,
 # j2 off, j4 on, end = 5.
 PER_RATE = {"numeric": 300, "scene": 16, "once": 1, "events": 5}
 EXPECTED = {t.name: PER_RATE[t.rate] for t in TOPIC_TABLE}
@@ -144,7 +144,7 @@ def test_counts_exact(logged):
     path, _, stats, _ = logged
     assert read_topic_counts(path) == EXPECTED
     assert stats.counts == EXPECTED
-    assert stats.messages == sum(EXPECTED.values()) == 1287
+    assert stats.messages == sum(EXPECTED.values()) == 1288
 
 
 def test_early_stop_counts(tmp_path, arm):
@@ -207,7 +207,7 @@ def test_foxglove_messages_validate_against_official_schemas(logged):
         errors = list(validators[schema_name].iter_errors(data))
         assert errors == [], f"{topic}: {errors[0].message}"
         checked += 1
-    assert checked == sum(EXPECTED[t] for t in FOXGLOVE_TOPICS) == 16 * 5 + 2 + 5
+    assert checked == sum(EXPECTED[t] for t in FOXGLOVE_TOPICS) == 16 * 5 + 3 + 5
     assert sorted(validators) == ["foxglove.FrameTransforms", "foxglove.Log", "foxglove.PoseInFrame",
                                   "foxglove.SceneUpdate"]
 
@@ -441,7 +441,7 @@ def test_typescript_reader_agrees(logged):
     assert res["indexed"] == py
     assert res["stream"] == py
     assert res["statistics"] == py
-    assert res["messages"] == 1287
+    assert res["messages"] == 1288
     assert res["json_errors"] == 0
     assert res["schemas"]["/tf"] == ["foxglove.FrameTransforms", "jsonschema", "json"]
     assert sorted(res["metadata"]) == ["cycle", "fmus", "logbook", "scenario"]
