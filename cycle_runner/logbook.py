@@ -127,6 +127,12 @@ PROJECT_SCHEMAS: dict[str, dict] = {
         "cycle_runner.ContactForce",
         "Human contact force on the arm, world (base) frame, N; norm = |force|.",
         {"timestamp": _TIME, "frame_id": {"type": "string"}, "force": _vec("N"), "norm": _NUM}),
+    "cycle_runner.Vector3": _obj(
+        "cycle_runner.Vector3",
+        "A 3-vector of the record, base frame, with its norm; the unit is the topic's (the record "
+        "field's, see docs). The schema of the topics made with vector_topic.",
+        {"timestamp": _TIME, "frame_id": {"type": "string"}, "vector": _vec("the record field's unit"),
+         "norm": _NUM}),
     "cycle_runner.Controller": _obj(
         "cycle_runner.Controller",
         "Controller internals per joint: sliding variable sigma, adaptive_gain (the FASTSMC law's "
@@ -363,6 +369,26 @@ def encode_contact_force(c: CycleFrame) -> ColumnMessages:
     tmpl = "{" + _STAMP + ',"frame_id":"base","force":' + _XYZ + ',"norm":%s}'
     cols = _stamp_columns(c, rows) + list(force.T) + [np.linalg.norm(force, axis=1)]
     return ColumnMessages(c.log_times[rows], Columns(tmpl, cols))
+
+
+def vector_encoder(attr: str) -> Callable[[CycleFrame], ColumnMessages]:
+    """The encoder of a numeric topic of record field ``attr`` (rows, 3), base frame:
+    ``{"timestamp", "frame_id": "base", "vector": {x, y, z}, "norm"}`` every numeric row
+    (schema cycle_runner.Vector3). With it a new 3-vector topic is one TOPIC_TABLE line::
+
+        Topic("/contact/force_estimate", "cycle_runner.Vector3", vector_encoder("F_hat"), ("t", "F_hat"), "numeric")
+    """
+    tmpl = "{" + _STAMP + ',"frame_id":"base","vector":' + _XYZ + ',"norm":%s}'
+
+    def encode(c: CycleFrame) -> ColumnMessages:
+        rows = c.numeric_rows
+        v = np.asarray(getattr(c.rec, attr), np.float64)[rows]
+        if v.ndim != 2 or v.shape[1] != 3:
+            raise ValueError(f"record field {attr} has shape {v.shape[1:]} a row, a vector topic needs (3,)")
+        return ColumnMessages(c.log_times[rows], Columns(tmpl, _stamp_columns(c, rows) + list(v.T)
+                                                         + [np.linalg.norm(v, axis=1)]))
+    encode.__name__ = f"encode_{attr}"
+    return encode
 
 
 def encode_controller(c: CycleFrame) -> ColumnMessages:

@@ -702,3 +702,26 @@ def test_many_chunks_read_alike_by_both_readers(tmp_path, arm):
     res = node_counts(path)
     assert res["indexed"] == res["stream"] == res["statistics"] == EXPECTED
     assert res["json_errors"] == 0
+
+
+def test_a_vector_topic_is_one_table_line(tmp_path, arm, monkeypatch):
+    """A 3-vector record field logged by one Topic line (vector_encoder): every numeric row,
+    its norm, the project schema validating it, read back by both readers."""
+    from cycle_runner import logbook
+    line = logbook.Topic("/contact/force_again", "cycle_runner.Vector3", logbook.vector_encoder("F_contact"),
+                         ("t", "F_contact"), "numeric")
+    monkeypatch.setattr(logbook, "TOPIC_TABLE", logbook.TOPIC_TABLE + (line,))
+    rec = make_record(arm)
+    path = tmp_path / "cycle-01.mcap"
+    with CycleLog(path) as log:
+        write_cycle(log, rec, arm, 1, ORIGIN, **OPTS)
+    msgs = [m for m in read_messages(path, ["/contact/force_again"])]
+    assert len(msgs) == 300 and msgs[0][1] == "cycle_runner.Vector3"
+    schema = json.loads(schema_bytes("cycle_runner.Vector3"))
+    validator = validator_for(schema)(schema)
+    for k in (0, 160, 299):
+        d = msgs[k][3]
+        assert list(validator.iter_errors(d)) == []
+        assert [d["vector"][a] for a in "xyz"] == pytest.approx(rec.F_contact[k].tolist(), rel=1e-8)
+        assert d["norm"] == pytest.approx(float(np.linalg.norm(rec.F_contact[k])), rel=1e-8)
+    assert node_counts(path)["indexed"]["/contact/force_again"] == 300
