@@ -11,15 +11,22 @@ Runs one cycle of the scenario without logs, then, on its record, prints in one 
   allocates at its peak (tracemalloc) and the record's own size;
 - compression by measurement: zstd levels, lz4 and none, chunk sizes 1, 4 and 16 MiB (time
   and bytes of the same cycle's records);
+- the numeric topics' bytes in other encodings: JSON at fewer significant digits, packed
+  binary float64 and float32 (a lower bound for protobuf or flatbuffer messages);
 - if the `foxglove-sdk` package is installed, its Rust MCAP writer on the same message bytes
   (us per message through Channel.log), for comparison with this project's block writer.
 
-Measured on the default cycle (10001 rows, 42 513 messages), one run on a shared 2-core machine
-running about 8x slower than a quiet one: write_cycle_file 812 ms (encode 529, compress and
-write 249); the same messages through foxglove-sdk 0.30.3's Rust writer 724 ms for the writing
-alone (17 us a message), so its per-message call costs more than the whole encoding here;
-5.14 MB a cycle, 58 MB allocated at the peak; zstd level 1 5.01 MB in 0.25-0.32 s at any chunk
-size, level 3 5.8-6.1 MB in 0.4-0.6 s, lz4 10.0 MB in 0.19 s, none 28.5 MB.
+Measured on the default cycle (10001 rows, 42 514 messages), one run on a shared 2-core machine
+under a load average of 13 (figures several times a quiet machine's, their ratios alike):
+write_cycle_file 1683 ms (encode 1128, compress and write 507); the same messages through
+foxglove-sdk 0.30.3's Rust writer 1933 ms for the writing alone (45 us a message through
+Channel.log), so it is not adopted; 5.15 MB a cycle, 58 MB allocated at the peak; zstd level 1
+5.02 MB at any chunk size (1 MiB kept: a player decompresses one small chunk to seek), level 3
+5.85-6.07 MB and slower, lz4 10.0 MB, none 28.6 MB. The numeric topics alone: JSON at 9
+significant digits 3.94 MB (5.25 B a number), 7 digits 3.40, 6 digits 3.00, 5 digits 2.49;
+packed float64 5.17 MB, float32 2.51 MB (in 2-19 ms instead of ~1.2 s): even binary float32,
+or JSON at 5 digits, leaves the numeric topics alone above 2 MB a cycle at 1 kHz, so the log
+keeps JSON (the format both readers and the render check decode) at 9 digits.
 """
 from __future__ import annotations
 

@@ -5,14 +5,15 @@ cycle while the writer process encodes and writes the file
 (:func:`cycle_runner.logbook.write_cycle_file`, crash-safe: ``<path>.part`` renamed when
 whole). The run reports a cycle done only after :meth:`PendingLog.wait` returned, so every
 reported cycle is on disk. The process is one for the whole run (the logbook keeps the last
-cycle's block of numeric records there, and imports once), started with "spawn" (no fork of
-a process holding FMUs and threads), and
+cycle's block of numeric records there, and imports once), ``python -m
+cycle_runner.log_writer`` fed pickled requests on its stdin (it imports the logbook only, not
+the caller's main module), answering each on its stdout, in order. It
 
 - dies with the run: a killed run takes its writer with it (Linux ``PR_SET_PDEATHSIG``),
   leaving at most a ``.part`` of the cycle being written, never a ``.mcap`` the run did not
   report;
-- ignores SIGINT: Ctrl-C reaches the whole process group, and the run itself decides what
-  is finished (the writes it waits for complete).
+- runs in its own session and ignores SIGINT: Ctrl-C is the run's to handle (the writes it
+  waits for complete); closing its stdin ends it after the writes asked for.
 
 Measured by ``benchmarks/run_time.py``: the log of a cycle takes less wall time than the next
 cycle's co-simulation, so all of it but the last cycle's is off the critical path.
@@ -23,37 +24,40 @@ import ctypes
 import os
 import pickle
 import signal
+import struct
+import subprocess
+import sys
+import threading
 import time
-from concurrent.futures import Future, ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, BinaryIO, Iterable, Mapping
 
 _PR_SET_PDEATHSIG = 1
+_LEN = struct.Struct("<Q")
 
 
-def _child_init(parent_pid: int) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-    except (OSError, AttributeError):        # not Linux: the writer may outlive a killed run
-        pass
-    if os.getppid() != parent_pid:           # the run died before prctl took effect
-        os._exit(1)
-    from . import logbook  # noqa: F401  imported once, while the run sets up
+def _send(f: BinaryIO, obj) -> None:
+    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    f.write(_LEN.pack(len(data)))
+    f.write(data)
+    f.flush()
 
 
-def _ready() -> int:
-    return os.getpid()
+def _receive_bytes(f: BinaryIO) -> bytes | None:
+    head = f.read(_LEN.size)
+    if len(head) < _LEN.size:
+        return None
+    size = _LEN.unpack(head)[0]
+    data = f.read(size)
+    if len(data) < size:
+        raise EOFError("the log writer's pipe closed mid-message")
+    return data
 
 
-def _write(payload: bytes) -> tuple[Any, float]:
-    from .logbook import write_cycle_file
-    path, record, arm, cycle_index, origin, metadata, attachments, options = pickle.loads(payload)
-    t0 = time.perf_counter()
-    stats = write_cycle_file(path, record, arm, cycle_index, origin, metadata=metadata,
-                             attachments=attachments, **options)
-    return stats, time.perf_counter() - t0
+def _receive(f: BinaryIO):
+    data = _receive_bytes(f)
+    return None if data is None else pickle.loads(data)
 
 
 @dataclass
@@ -61,8 +65,8 @@ class PendingLog:
     """One cycle's log being written: ``wait()`` returns when the file is on disk."""
 
     path: Path
-    future: Future
-    submitted: float                      # perf_counter at submit
+    writer: "LogWriter"
+    number: int                           # the request's place in the writer's queue
     writer_s: float = 0.0                 # the writer process's wall time for this file
     stats: Any = None                     # its CycleLogStats
 
@@ -70,31 +74,100 @@ class PendingLog:
         """Block until the file is whole and renamed; re-raises the writer's exception
         (e.g. OSError: disk full)."""
         if self.stats is None:
-            self.stats, self.writer_s = self.future.result()
+            self.stats, self.writer_s = self.writer._answer(self.number)
         return self.path
 
 
+@dataclass
 class LogWriter:
     """A writer process for a run's cycle logs (see the module's docstring)."""
 
-    def __init__(self) -> None:
-        import multiprocessing
-        self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
-                                         initializer=_child_init, initargs=(os.getpid(),))
-        self._ready = self._pool.submit(_ready)          # start it now, during the set-up
+    _proc: subprocess.Popen = field(init=False)
+
+    def __post_init__(self) -> None:
+        self._proc = subprocess.Popen([sys.executable, "-m", "cycle_runner.log_writer", str(os.getpid())],
+                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, start_new_session=True)
+        self._send_lock = threading.Lock()
+        self._read_lock = threading.Lock()
+        self._sent = 0
+        self._answers: dict[int, tuple] = {}
+        self._read = 0
+        # the caller's module path first: the records' pickles name its functions and classes
+        _send(self._proc.stdin, list(sys.path))
+
+    @property
+    def pid(self) -> int:
+        return self._proc.pid
 
     def submit(self, path: Path, record, arm, cycle_index: int, log_time_origin_ns: int,
                metadata: Mapping[str, Mapping[str, str]] | None = None,
                attachments: Iterable[tuple[str, bytes, str]] = (), **options) -> PendingLog:
         """Write cycle ``cycle_index``'s log to ``path`` in the writer process (the record is
-        copied there: the caller may go on)."""
-        # pickled here, not in the pool's feeder thread: the caller's arrays may change next
-        payload = pickle.dumps((str(path), record, arm, cycle_index, int(log_time_origin_ns),
-                                {k: dict(v) for k, v in (metadata or {}).items()}, list(attachments),
-                                dict(options)), protocol=pickle.HIGHEST_PROTOCOL)
-        fut = self._pool.submit(_write, payload)
-        return PendingLog(Path(path), fut, time.perf_counter())
+        copied there: the caller may go on). Blocks while the writer is busy with the
+        previous file (the pipe holds one request)."""
+        request = (str(path), record, arm, cycle_index, int(log_time_origin_ns),
+                   {k: dict(v) for k, v in (metadata or {}).items()}, list(attachments), dict(options))
+        with self._send_lock:
+            number = self._sent
+            _send(self._proc.stdin, request)
+            self._sent += 1
+        return PendingLog(Path(path), self, number)
+
+    def _answer(self, number: int) -> tuple[Any, float]:
+        with self._read_lock:
+            while number not in self._answers:
+                got = _receive(self._proc.stdout)
+                if got is None:
+                    raise RuntimeError(f"the log writer process ended (exit code {self._proc.wait()})")
+                self._answers[self._read] = got
+                self._read += 1
+            ok, value, seconds = self._answers.pop(number)
+        if not ok:
+            raise value
+        return value, seconds
 
     def close(self) -> None:
         """Finish the writes submitted (their files complete) and end the process."""
-        self._pool.shutdown(wait=True)
+        if self._proc.stdin and not self._proc.stdin.closed:
+            try:
+                self._proc.stdin.close()
+            except BrokenPipeError:
+                pass
+        self._proc.wait()
+        if self._proc.stdout:
+            self._proc.stdout.close()
+
+
+def _serve(parent_pid: int) -> int:
+    """The writer process: requests from stdin, answers to stdout, until stdin closes."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):        # not Linux: the writer may outlive a killed run
+        pass
+    if os.getppid() != parent_pid:           # the run died before prctl took effect
+        return 1
+    stdin, stdout = sys.stdin.buffer, sys.stdout.buffer
+    sys.stdout = sys.stderr                  # stdout carries the answers only
+    path_list = _receive(stdin)
+    if path_list is None:
+        return 0
+    sys.path[:] = path_list
+    from .logbook import write_cycle_file
+    while (data := _receive_bytes(stdin)) is not None:
+        t0 = time.perf_counter()
+        try:
+            path, record, arm, cycle_index, origin, metadata, attachments, options = pickle.loads(data)
+            del data
+            stats = write_cycle_file(path, record, arm, cycle_index, origin, metadata=metadata,
+                                     attachments=attachments, **options)
+            answer = (True, stats, time.perf_counter() - t0)
+            del record
+        except Exception as e:               # the run re-raises it where it waits
+            answer = (False, e, time.perf_counter() - t0)
+        _send(stdout, answer)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_serve(int(sys.argv[1])))

@@ -362,7 +362,7 @@ def test_writer_process_writes_the_bytes_of_an_inline_write(tmp_path, arm):
         rec.q[:] = np.nan                 # the caller goes on with its arrays: the writer has a copy
         assert pending.wait() == tmp_path / "child.mcap"
         assert pending.stats.counts == EXPECTED
-        child_pid = writer._ready.result()
+        child_pid = writer.pid
         assert child_pid != os.getpid()
     finally:
         writer.close()
@@ -374,7 +374,7 @@ def test_writer_process_dies_with_its_run(tmp_path):
     """A run killed by SIGKILL takes its writer process with it (no file it did not report)."""
     code = ("import sys; sys.path[:0] = [%r]\n"
             "from cycle_runner.log_writer import LogWriter\n"
-            "w = LogWriter(); print(w._ready.result(), flush=True); sys.stdin.read()\n" % str(ROOT))
+            "w = LogWriter(); print(w.pid, flush=True); sys.stdin.read()\n" % str(ROOT))
     p = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         child = int(p.stdout.readline())
