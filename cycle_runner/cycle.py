@@ -382,7 +382,9 @@ class AssemblyRun:
         """Run the scenario's cycles one by one, yielding each as it finishes; between
         cycles the learner turns the finished cycle into the next one's correction.
         Raises RunStopped if the pre-cycle hold fails; a cycle that stops (an FMU error or
-        a diverging plant) is yielded with its error and ends the run."""
+        a diverging plant) is yielded with its error and ends the run. With logs, cycle k is
+        yielded while cycle k+1 already runs (in a thread; the writer process writes cycle
+        k's log meanwhile), once cycle k's log and state file are on disk."""
         if self._next_cycle == 1:
             self.hold()
         last = self.scenario.cycle.iterations

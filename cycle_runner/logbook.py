@@ -24,8 +24,8 @@ run's start time, once) and Foxglove overlays the cycles; topic names are identi
 cycle. All messages are JSON, schema encoding ``jsonschema``.
 
 Rates: "numeric", every row (``numeric_rate_hz=None``) or decimated; "scene", ``scene_rate_hz``
-(default 50 Hz); "once", one message at the first scene row (the constant link entities and
-the reference curve: SceneEntity lifetime 0 keeps them until replaced, and Foxglove, seeking,
+(default 50 Hz); "once", one message at the first scene row (the constant link entities, the
+reference curve and the tool error magnified ERROR_MAGNIFICATION times: SceneEntity lifetime 0 keeps them until replaced, and Foxglove, seeking,
 delivers each topic's latest message before the seek point, so they stay shown); "events",
 the /log events (cycle start and end, saturation on and off). Decimated topics take rows
 ``0, s, 2s, ...`` plus the last row. So a cycle's bytes grow linearly with its length (the
