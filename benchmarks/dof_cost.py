@@ -34,7 +34,7 @@ one ctypes call. The process is pinned to one CPU (--no-pin to leave it free).
 Measured with --callgrind on a shared 2-core machine under a load average of ~13 (times
 inflated, so compare within one run): elastic master 21.9 / 39.5 / 54.8 / 59.8 us at
 2 / 4 / 6 / 7 joints (slope 7.7 us a joint), plant doStep 12.1 / 22.3 / 34.0 / 39.2 us (slope
-5.5), controller 0.4-1.4 us a joint; the plant doStep's instructions 63 171 / 126 662 /
+5.5), controller slope 1.4 us a joint; the plant doStep's instructions 63 171 / 126 662 /
 192 943 / 223 691 (slope 32 256 a joint, the intercept near zero: the cost is all per joint).
 """
 from __future__ import annotations
