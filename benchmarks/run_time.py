@@ -8,7 +8,15 @@ co-simulation step loop, in learning between cycles and in the MCAP logs (the wr
 process's time, beside the next cycle, and what the run waited for it), per cycle and in total, with the step loop's cost per step and the logging cost per
 message, and the bytes of each cycle's file. A second run without logs (as `--no-log`) gives
 the floor the logs add to: the logs' cost is the ratio of the two wall times, measured in this
-one run. benchmarks/log_cost.py splits one cycle's log by topic.
+one run (bare and logged runs alternate, --pairs of them). benchmarks/log_cost.py splits one
+cycle's log by topic.
+
+Measured on a shared 2-core machine under a load average of ~13 (each figure several times a
+quiet machine's): logs cost 1.36x and 1.29x the bare run (all pairs 1.32x); the writer
+process 23.3 s for 10 cycles beside 28.3 s of co-simulation, of which the run waited 3.3 s
+(2.2 s of it the last cycle's log, the only one nothing runs beside); the rest of the
+difference is the writer's share of the two loaded cores slowing the co-simulation (28.3 s
+against 24.3 s bare). 5.25 MB a cycle.
 """
 from __future__ import annotations
 
