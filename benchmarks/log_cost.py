@@ -11,15 +11,22 @@ Runs one cycle of the scenario without logs, then, on its record, prints in one 
   allocates at its peak (tracemalloc) and the record's own size;
 - compression by measurement: zstd levels, lz4 and none, chunk sizes 1, 4 and 16 MiB (time
   and bytes of the same cycle's records);
+- the numeric topics' bytes in other encodings: JSON at fewer significant digits, packed
+  binary float64 and float32 (a lower bound for protobuf or flatbuffer messages);
 - if the `foxglove-sdk` package is installed, its Rust MCAP writer on the same message bytes
   (us per message through Channel.log), for comparison with this project's block writer.
 
-Measured on the default cycle (10001 rows, 42 513 messages), one run on a shared 2-core machine
-running about 8x slower than a quiet one: write_cycle_file 812 ms (encode 529, compress and
-write 249); the same messages through foxglove-sdk 0.30.3's Rust writer 724 ms for the writing
-alone (17 us a message), so its per-message call costs more than the whole encoding here;
-5.14 MB a cycle, 58 MB allocated at the peak; zstd level 1 5.01 MB in 0.25-0.32 s at any chunk
-size, level 3 5.8-6.1 MB in 0.4-0.6 s, lz4 10.0 MB in 0.19 s, none 28.5 MB.
+Measured on the default cycle (10001 rows, 42 514 messages), one run on a shared 2-core machine
+under a load average of 13 (figures several times a quiet machine's, their ratios alike):
+write_cycle_file 1683 ms (encode 1128, compress and write 507); the same messages through
+foxglove-sdk 0.30.3's Rust writer 1933 ms for the writing alone (45 us a message through
+Channel.log), so it is not adopted; 5.15 MB a cycle, 58 MB allocated at the peak; zstd level 1
+5.02 MB at any chunk size (1 MiB kept: a player decompresses one small chunk to seek), level 3
+5.85-6.07 MB and slower, lz4 10.0 MB, none 28.6 MB. The numeric topics alone: JSON at 9
+significant digits 3.94 MB (5.25 B a number), 7 digits 3.40, 6 digits 3.00, 5 digits 2.49;
+packed float64 5.17 MB, float32 2.51 MB (in 2-19 ms instead of ~1.2 s): even binary float32,
+or JSON at 5 digits, leaves the numeric topics alone above 2 MB a cycle at 1 kHz, so the log
+keeps JSON (the format both readers and the render check decode) at 9 digits.
 """
 from __future__ import annotations
 
@@ -111,6 +118,51 @@ def compression(rec, arm, rate, tmp: Path) -> None:
             print(f"  {name:<8}{chunk >> 20:>4}{1e3 * dt:>8.0f}{path.stat().st_size / 1e6:>8.2f}")
 
 
+def _round_significant(x: np.ndarray, digits: int) -> np.ndarray:
+    x = np.asarray(x, np.float64)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        e = np.floor(np.log10(np.abs(x)))
+        e[~np.isfinite(e)] = 0
+        f = 10.0 ** (digits - 1 - e)
+        out = np.rint(x * f) / f
+    return np.where(np.isfinite(out), out, x)
+
+
+def encodings(rec, arm, rate) -> None:
+    """The numeric topics' bytes a cycle in other encodings, against this log's JSON (9
+    significant digits, fixed width), each topic's messages compressed with zstd-1 in one
+    piece: JSON at fewer digits (the values rounded, the rest of the text alike), and the
+    same numbers as packed binary floats (what a protobuf or flatbuffer message of float64
+    or float32 fields holds, tags and headers left out: a lower bound for those encodings)."""
+    import zstandard
+    z = zstandard.ZstdCompressor(level=1)
+    c, _ = lb._frame(rec, arm, 1, ORIGIN, scene_rate_hz=rate)
+    topics = [(t.name, out.columns) for t in lb.TOPIC_TABLE
+              if isinstance(out := t.encode(c), lb.ColumnMessages)]
+    floats = {name: np.column_stack([x for x in cols.columns if x.dtype.kind == "f"]) for name, cols in topics}
+    print("numeric topics' bytes a cycle (zstd-1, MB; encode ms):")
+    rows = []
+    for label, digits in (("JSON, 9 digits (this log)", None), ("JSON, 7 digits", 7), ("JSON, 6 digits", 6),
+                          ("JSON, 5 digits", 5)):
+        t0 = time.perf_counter()
+        texts = []
+        for name, cols in topics:
+            if digits:
+                cols = lb.Columns(cols.template, [_round_significant(x, digits) if x.dtype.kind == "f" else x
+                                                  for x in cols.columns])
+            texts.append(render(cols)[0].tobytes())
+        dt = time.perf_counter() - t0
+        rows.append((label, sum(len(z.compress(b)) for b in texts), dt))
+    for label, dtype in (("binary float64", "<f8"), ("binary float32", "<f4")):
+        t0 = time.perf_counter()
+        blobs = [f.astype(dtype).tobytes() for f in floats.values()]
+        dt = time.perf_counter() - t0
+        rows.append((label, sum(len(z.compress(b)) for b in blobs), dt))
+    numbers = sum(f.size for f in floats.values())
+    for label, size, dt in rows:
+        print(f"  {label:<28}{size / 1e6:>7.2f} MB{1e3 * dt:>8.0f} ms{size / numbers:>7.2f} B a number")
+
+
 def foxglove_sdk(rec, arm, rate, tmp: Path) -> None:
     try:
         import foxglove
@@ -146,6 +198,7 @@ def main() -> None:
         per_topic(rec, arm, rate)
         whole_file(rec, arm, rate, Path(tmp))
         compression(rec, arm, rate, Path(tmp))
+        encodings(rec, arm, rate)
         foxglove_sdk(rec, arm, rate, Path(tmp))
 
 

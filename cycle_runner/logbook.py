@@ -24,8 +24,8 @@ run's start time, once) and Foxglove overlays the cycles; topic names are identi
 cycle. All messages are JSON, schema encoding ``jsonschema``.
 
 Rates: "numeric", every row (``numeric_rate_hz=None``) or decimated; "scene", ``scene_rate_hz``
-(default 50 Hz); "once", one message at the first scene row (the constant link entities and
-the reference curve: SceneEntity lifetime 0 keeps them until replaced, and Foxglove, seeking,
+(default 50 Hz); "once", one message at the first scene row (the constant link entities, the
+reference curve and the tool error magnified ERROR_MAGNIFICATION times: SceneEntity lifetime 0 keeps them until replaced, and Foxglove, seeking,
 delivers each topic's latest message before the seek point, so they stay shown); "events",
 the /log events (cycle start and end, saturation on and off). Decimated topics take rows
 ``0, s, 2s, ...`` plus the last row. So a cycle's bytes grow linearly with its length (the
@@ -127,6 +127,12 @@ PROJECT_SCHEMAS: dict[str, dict] = {
         "cycle_runner.ContactForce",
         "Human contact force on the arm, world (base) frame, N; norm = |force|.",
         {"timestamp": _TIME, "frame_id": {"type": "string"}, "force": _vec("N"), "norm": _NUM}),
+    "cycle_runner.Vector3": _obj(
+        "cycle_runner.Vector3",
+        "A 3-vector of the record, base frame, with its norm; the unit is the topic's (the record "
+        "field's, see docs). The schema of the topics made with vector_topic.",
+        {"timestamp": _TIME, "frame_id": {"type": "string"}, "vector": _vec("the record field's unit"),
+         "norm": _NUM}),
     "cycle_runner.Controller": _obj(
         "cycle_runner.Controller",
         "Controller internals per joint: sliding variable sigma, adaptive_gain (the FASTSMC law's "
@@ -376,6 +382,26 @@ def encode_push_estimate(c: CycleFrame) -> ColumnMessages:
     return ColumnMessages(c.log_times[rows], Columns(tmpl, cols))
 
 
+def vector_encoder(attr: str) -> Callable[[CycleFrame], ColumnMessages]:
+    """The encoder of a numeric topic of record field ``attr`` (rows, 3), base frame:
+    ``{"timestamp", "frame_id": "base", "vector": {x, y, z}, "norm"}`` every numeric row
+    (schema cycle_runner.Vector3). With it a new 3-vector topic is one TOPIC_TABLE line::
+
+        Topic("/contact/force_estimate", "cycle_runner.Vector3", vector_encoder("F_hat"), ("t", "F_hat"), "numeric")
+    """
+    tmpl = "{" + _STAMP + ',"frame_id":"base","vector":' + _XYZ + ',"norm":%s}'
+
+    def encode(c: CycleFrame) -> ColumnMessages:
+        rows = c.numeric_rows
+        v = np.asarray(getattr(c.rec, attr), np.float64)[rows]
+        if v.ndim != 2 or v.shape[1] != 3:
+            raise ValueError(f"record field {attr} has shape {v.shape[1:]} a row, a vector topic needs (3,)")
+        return ColumnMessages(c.log_times[rows], Columns(tmpl, _stamp_columns(c, rows) + list(v.T)
+                                                         + [np.linalg.norm(v, axis=1)]))
+    encode.__name__ = f"encode_{attr}"
+    return encode
+
+
 def encode_controller(c: CycleFrame) -> ColumnMessages:
     rec, rows = c.rec, c.numeric_rows
     joint = ('{"name":"%s",' + ",".join('"%s":%%%%s' % k for k, _ in CONTROLLER_FIELDS)
@@ -488,8 +514,13 @@ def encode_scene_contact(c: CycleFrame) -> Messages:
     return c.times(rows), texts()
 
 
-PATH_COLOR = (1.0, 0.6, 0.1)
-PATH_WHOLE_COLOR = (1.0, 0.6, 0.1, 0.35)
+# The traced path: red, a hue no link, the reference (green) or the push arrow (cyan) uses.
+PATH_COLOR = (0.95, 0.15, 0.15)
+PATH_WHOLE_COLOR = (0.95, 0.15, 0.15, 0.35)
+# The tool error drawn magnified about the reference: violet, its label in the same colour.
+ERROR_MAGNIFICATION = 10.0
+ERROR_COLOR = (0.5, 0.1, 1.0)
+ERROR_ENTITY = "error-x%g" % ERROR_MAGNIFICATION
 
 
 def encode_scene_path(c: CycleFrame) -> Messages:
@@ -538,6 +569,31 @@ def encode_scene_reference(c: CycleFrame) -> Messages:
         '"points":[]', '"points":[' + ref_pts + "]") + "]") % c.scene_stamps[0]
     whole = _line_entity_template("path-whole", PATH_WHOLE_COLOR, 0.002) % (c.scene_stamps[0], ",".join(_path_points(c)))
     return c.times(rows[:1]), ['{"deletions":[],"entities":[' + ref + "," + whole + "]}"]
+
+
+def encode_scene_error(c: CycleFrame) -> Messages:
+    """The cycle's tool error magnified ERROR_MAGNIFICATION times about the reference, once
+    at the first scene frame (lifetime 0; a seek gets this message as the topic's latest):
+    entity ``error-x10``, the line ``tool_ref + M (tool - tool_ref)`` (m, base frame) over
+    the scene rows, labelled "tool error x10" at the point of the largest error. A 1 mm
+    error is drawn 10 mm off the reference, so a cycle's error shows at the default camera
+    where the true path (within a few mm of the reference) lies on top of it."""
+    rows = c.scene_rows
+    if not len(rows):
+        return _NONE
+    ref = c.rec.tool_ref[rows]
+    err = c.rec.tool[rows] - ref
+    pts = ref + ERROR_MAGNIFICATION * err
+    line_pts = ",".join(_XYZ % r for r in _rows(_strs(pts, c.fmt), 3))
+    k = int(np.argmax(np.linalg.norm(err, axis=1)))
+    at = _strs(pts[k] + np.array([0.0, 0.0, 0.015]), c.fmt)
+    label = ('[{"pose":{"position":' + _XYZ % tuple(at) + ',"orientation":{"x":0,"y":0,"z":0,"w":1}},'
+             '"billboard":true,"font_size":14,"scale_invariant":true,"color":' + scene.color(ERROR_COLOR)
+             + ',"text":' + json.dumps("tool error x%g" % ERROR_MAGNIFICATION) + "}]")
+    line = scene.line([], ERROR_COLOR, 0.003).replace('"points":[]', '"points":[\x00]')
+    ent = scene.entity(BASE_FRAME, ERROR_ENTITY, False, lines="[" + line + "]", texts=label.replace("%", "%%"))
+    ent = ent.replace("\x00", line_pts.replace("%", "%%")) % c.scene_stamps[0]
+    return c.times(rows[:1]), ['{"deletions":[],"entities":[' + ent + "]}"]
 
 
 _LOG_T = ('{"timestamp":{%s},"level":%d,"message":%s,"name":"cycle_runner","file":"cycle_runner/logbook.py",'
@@ -627,6 +683,7 @@ TOPIC_TABLE: tuple[Topic, ...] = (
     Topic("/scene/contact", "foxglove.SceneUpdate", encode_scene_contact, ("t", "F_contact", "tool"), "scene"),
     Topic("/scene/path", "foxglove.SceneUpdate", encode_scene_path, ("t", "tool"), "scene"),
     Topic("/scene/reference", "foxglove.SceneUpdate", encode_scene_reference, ("t", "tool_ref", "tool"), "once"),
+    Topic("/scene/error", "foxglove.SceneUpdate", encode_scene_error, ("t", "tool", "tool_ref"), "once"),
 )
 # Topic -> schema name, in table order.
 TOPICS: dict[str, str] = {topic.name: topic.schema for topic in TOPIC_TABLE}
@@ -681,6 +738,7 @@ def _frame(record: CycleRecord, arm, cycle_index: int, log_time_origin_ns: int, 
         "log_time_origin_ns": str(c.origin),
         "numeric_rate_hz": "full" if numeric_rate_hz is None else repr(float(numeric_rate_hz)),
         "scene_rate_hz": repr(float(scene_rate_hz)),
+        "error_magnification": "%g" % ERROR_MAGNIFICATION,
         "saturated_steps": c.saturated_steps_text,
         "logbook_version": LOGBOOK_VERSION,
     }

@@ -100,7 +100,7 @@ def make_record(arm, steps=STEPS, capacity=None, seed=1) -> CycleRecord:
 OPTS = dict(link_transforms=stub_link_transforms, scene_rate_hz=50.0, )
 
 # 300 rows at 1 ms: numeric every row; scene rows 0, 20, ..., 280 and the last (299) = 16;
-# the constant scene entities (links, reference curve) once; /log events: start, j2 on,
+# the constant scene entities (links, reference curve, magnified error) once; /log events: start, j2 on,
 # j2 off, j4 on, end = 5.
 PER_RATE = {"numeric": 300, "scene": 16, "once": 1, "events": 5}
 EXPECTED = {t.name: PER_RATE[t.rate] for t in TOPIC_TABLE}
@@ -144,7 +144,7 @@ def test_counts_exact(logged):
     path, _, stats, _ = logged
     assert read_topic_counts(path) == EXPECTED
     assert stats.counts == EXPECTED
-    assert stats.messages == sum(EXPECTED.values()) == 1587
+    assert stats.messages == sum(EXPECTED.values()) == 1588
 
 
 def test_early_stop_counts(tmp_path, arm):
@@ -207,7 +207,7 @@ def test_foxglove_messages_validate_against_official_schemas(logged):
         errors = list(validators[schema_name].iter_errors(data))
         assert errors == [], f"{topic}: {errors[0].message}"
         checked += 1
-    assert checked == sum(EXPECTED[t] for t in FOXGLOVE_TOPICS) == 16 * 5 + 2 + 5
+    assert checked == sum(EXPECTED[t] for t in FOXGLOVE_TOPICS) == 16 * 5 + 3 + 5
     assert sorted(validators) == ["foxglove.FrameTransforms", "foxglove.Log", "foxglove.PoseInFrame",
                                   "foxglove.SceneUpdate"]
 
@@ -320,6 +320,84 @@ def test_contact_arrow_and_path(logged):
         assert pts == [whole[k - 1], whole[k]]
 
 
+def test_magnified_error_trace_and_colours(logged):
+    """/scene/error: once, the reference plus ten times the tool error at the scene rows,
+    labelled with its factor at the largest error; path and error colours are no link's."""
+    from cycle_runner.foxglove_scene import CONTACT_COLOR, LINK_COLORS
+    from cycle_runner.logbook import ERROR_COLOR, ERROR_MAGNIFICATION, PATH_COLOR
+    _, rec, _, msgs = logged
+    upd = [m[3] for m in msgs if m[0] == "/scene/error"]
+    assert len(upd) == 1 and [e["id"] for e in upd[0]["entities"]] == ["error-x10"]
+    ent = upd[0]["entities"][0]
+    assert ERROR_MAGNIFICATION == 10.0 and ent["lifetime"] == {"sec": 0, "nsec": 0}
+    rows = list(range(0, 300, 20)) + [299]
+    pts = np.array([(p["x"], p["y"], p["z"]) for p in ent["lines"][0]["points"]])
+    want = rec.tool_ref[rows] + 10.0 * (rec.tool[rows] - rec.tool_ref[rows])
+    assert pts.shape == (16, 3) and np.abs(pts - want).max() < 1e-8
+    (label,) = ent["texts"]
+    assert label["text"] == "tool error x10"
+    k = int(np.argmax(np.linalg.norm(rec.tool[rows] - rec.tool_ref[rows], axis=1)))
+    at = label["pose"]["position"]
+    assert np.abs(np.array([at["x"], at["y"], at["z"] - 0.015]) - want[k]).max() < 1e-8
+    colour = ent["lines"][0]["color"]
+    assert (colour["r"], colour["g"], colour["b"]) == ERROR_COLOR
+    path_colour = [m[3] for m in msgs if m[0] == "/scene/path"][3]["entities"][0]["lines"][0]["color"]
+    assert (path_colour["r"], path_colour["g"], path_colour["b"]) == PATH_COLOR
+    for c in (PATH_COLOR, ERROR_COLOR):
+        for other in (*LINK_COLORS, CONTACT_COLOR, (0.2, 0.85, 0.3)):        # the reference's green
+            assert np.abs(np.subtract(c, other)).max() >= 0.3, (c, other)
+
+
+def test_writer_process_writes_the_bytes_of_an_inline_write(tmp_path, arm):
+    """A cycle written by the run's writer process (beside the next cycle) is the file the
+    same call writes in-process, byte for byte; the process dies with its run."""
+    from cycle_runner.log_writer import LogWriter
+    from cycle_runner.logbook import write_cycle_file
+    rec = make_record(arm)
+    meta = {"scenario": {"name": "stub"}}
+    write_cycle_file(tmp_path / "inline.mcap", rec, arm, 3, ORIGIN, metadata=meta, **OPTS)
+    writer = LogWriter()
+    try:
+        pending = writer.submit(tmp_path / "child.mcap", rec, arm, 3, ORIGIN, metadata=meta, **OPTS)
+        rec.q[:] = np.nan                 # the caller goes on with its arrays: the writer has a copy
+        assert pending.wait() == tmp_path / "child.mcap"
+        assert pending.stats.counts == EXPECTED
+        child_pid = writer.pid
+        assert child_pid != os.getpid()
+    finally:
+        writer.close()
+    assert (tmp_path / "child.mcap").read_bytes() == (tmp_path / "inline.mcap").read_bytes()
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["child.mcap", "inline.mcap"]
+
+
+def test_writer_process_dies_with_its_run(tmp_path):
+    """A run killed by SIGKILL takes its writer process with it (no file it did not report)."""
+    code = ("import sys; sys.path[:0] = [%r]\n"
+            "from cycle_runner.log_writer import LogWriter\n"
+            "w = LogWriter(); print(w.pid, flush=True); sys.stdin.read()\n" % str(ROOT))
+    p = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        child = int(p.stdout.readline())
+        os.kill(child, 0)                                  # alive
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(timeout=30)
+        deadline = time.monotonic() + 30
+        while Path(f"/proc/{child}").exists() and "Z" not in _proc_state(child):
+            assert time.monotonic() < deadline, "the writer outlived its run"
+            time.sleep(0.02)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+def _proc_state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, IndexError):
+        return "gone"
+
+
 def test_log_events(logged):
     logs = [m[3] for m in logged[3] if m[0] == "/log"]
     assert [(l["level"], l["timestamp"]["nsec"]) for l in logs] == [
@@ -363,7 +441,7 @@ def test_typescript_reader_agrees(logged):
     assert res["indexed"] == py
     assert res["stream"] == py
     assert res["statistics"] == py
-    assert res["messages"] == 1587
+    assert res["messages"] == 1588
     assert res["json_errors"] == 0
     assert res["schemas"]["/tf"] == ["foxglove.FrameTransforms", "jsonschema", "json"]
     assert sorted(res["metadata"]) == ["cycle", "fmus", "logbook", "scenario"]
@@ -624,3 +702,26 @@ def test_many_chunks_read_alike_by_both_readers(tmp_path, arm):
     res = node_counts(path)
     assert res["indexed"] == res["stream"] == res["statistics"] == EXPECTED
     assert res["json_errors"] == 0
+
+
+def test_a_vector_topic_is_one_table_line(tmp_path, arm, monkeypatch):
+    """A 3-vector record field logged by one Topic line (vector_encoder): every numeric row,
+    its norm, the project schema validating it, read back by both readers."""
+    from cycle_runner import logbook
+    line = logbook.Topic("/contact/force_again", "cycle_runner.Vector3", logbook.vector_encoder("F_contact"),
+                         ("t", "F_contact"), "numeric")
+    monkeypatch.setattr(logbook, "TOPIC_TABLE", logbook.TOPIC_TABLE + (line,))
+    rec = make_record(arm)
+    path = tmp_path / "cycle-01.mcap"
+    with CycleLog(path) as log:
+        write_cycle(log, rec, arm, 1, ORIGIN, **OPTS)
+    msgs = [m for m in read_messages(path, ["/contact/force_again"])]
+    assert len(msgs) == 300 and msgs[0][1] == "cycle_runner.Vector3"
+    schema = json.loads(schema_bytes("cycle_runner.Vector3"))
+    validator = validator_for(schema)(schema)
+    for k in (0, 160, 299):
+        d = msgs[k][3]
+        assert list(validator.iter_errors(d)) == []
+        assert [d["vector"][a] for a in "xyz"] == pytest.approx(rec.F_contact[k].tolist(), rel=1e-8)
+        assert d["norm"] == pytest.approx(float(np.linalg.norm(rec.F_contact[k])), rel=1e-8)
+    assert node_counts(path)["indexed"]["/contact/force_again"] == 300
