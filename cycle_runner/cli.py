@@ -34,7 +34,9 @@ EXIT_CODES = ("Exit codes: 0 done; 1 a cycle stopped: an FMU error, or the plant
 # Commands that live in their own sub-package: name -> "module:function", the function taking
 # the arguments after the command name and returning the exit code (its own parser, errors as
 # one line, exit 2, like the others). Imported only when used, so `cycle-runner --help` stays fast.
-SUBCOMMANDS: dict[str, str] = {}
+SUBCOMMANDS: dict[str, str] = {
+    "sweep": ".sweep.cli:main",        # many runs of a scenario on Dask (cycle_runner/sweep/)
+}
 COMMANDS = ("run", "build", "validate", *SUBCOMMANDS)
 
 DESCRIPTION = """\

@@ -1260,12 +1260,16 @@ def _read_logging(at: _At, step: float) -> Logging:
 # Entry points
 
 
-def load_scenario(path: Union[str, Path]) -> Scenario:
-    """Read and validate a scenario; raises ScenarioError (one line, file:line) on any problem."""
+def load_scenario(path: Union[str, Path], text: Optional[str] = None, root: Any = None) -> Scenario:
+    """Read and validate a scenario; raises ScenarioError (one line, file:line) on any problem.
+
+    With `text`, that is the file's content (a generated variant, e.g. a sweep's run): `path`
+    still names it in errors, gives the default name and the folder relative robot paths are in.
+    With `root` too, the text as already parsed (_Map and _Seq, as _parse_yaml returns it)."""
     path = Path(path)
     file = str(path)
-    text = _read_source(path, file)
-    root = _parse_yaml(text, file)
+    text = _read_source(path, file) if text is None else text
+    root = _parse_yaml(text, file) if root is None else root
     ctx = _Ctx(file, {})
     if root is None:
         _At(ctx, "", 1, None).fail("the file is empty", f"a mapping with keys {', '.join(_TOP_KEYS)}")
