@@ -185,3 +185,34 @@ def test_shipped_studies_load_and_validate():
     g = validate_runs(gains)
     assert {x.controller.gains["eps"] for x in g} == {1.5, 3.75, 6.0}
     assert all(x.controller.law == "fastsmc" and x.ndof == 2 for x in g)
+
+
+def test_ctrl_c_keeps_the_finished_runs_and_the_same_command_finishes_the_sweep(tmp_path, capsys):
+    import signal
+    import subprocess
+    import sys
+    import time
+    path = small_sweep(tmp_path)
+    out = tmp_path / "out"
+    exe = Path(sys.executable).parent / "cycle-runner"
+    p = subprocess.Popen([str(exe), "sweep", str(path), "--workers", "0", "--out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not list((out / "runs").glob("*.json")) and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.02)
+        p.send_signal(signal.SIGINT)
+        stdout, stderr = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 130, stderr
+    assert "Traceback" not in stderr and "the same command continues the sweep" in stderr
+    done = len(list((out / "runs").glob("*.json")))
+    assert 1 <= done < 8
+    assert len((out / "table.csv").read_text().splitlines()) == 1 + 2 * done   # the finished runs' cycles
+    assert main(["sweep", str(path), "--workers", "0", "--out", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert f"{done} done before, {8 - done} to run" in said
+    assert len((out / "table.csv").read_text().splitlines()) == 1 + 16

@@ -61,6 +61,9 @@ class Progress:
         self.started = time.perf_counter()
         self._last_print, self._last_done = 0.0, -1
 
+    def restart(self) -> None:
+        self.started = time.perf_counter()
+
     def eta(self) -> str:
         new = self.done - self.skipped
         left = self.total - self.done
@@ -177,6 +180,7 @@ def _run_on_dask(sweep: Sweep, tasks: list[RunTask], scheduler: Optional[str], w
     futures = []
     try:
         client.register_plugin(WarmFMUs((sweep.base.ndof,)), name=WarmFMUs.name)
+        progress.restart()              # the estimate counts from when the workers are ready
         # One task a run; pure=False: a key of its own per submission, so a run of another
         # sweep on a shared scheduler is never mistaken for this one.
         futures = [client.submit(execute_run, t, key=f"cycle-runner-run-{t.run_id}-{os.getpid()}-{time.time_ns()}",
