@@ -22,4 +22,4 @@ report:
   group_by: controller.gains_by_law.fastsmc.lambda
   figures: [last_joint_rms_mrad, last_torque_variation]
   tolerance:
-    last_joint_rms_mrad: 1.0
+    last_joint_rms_mrad: 5.0          # joint RMS error under the torque error

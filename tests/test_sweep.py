@@ -216,3 +216,16 @@ def test_ctrl_c_keeps_the_finished_runs_and_the_same_command_finishes_the_sweep(
     said = capsys.readouterr().out
     assert f"{done} done before, {8 - done} to run" in said
     assert len((out / "table.csv").read_text().splitlines()) == 1 + 16
+
+
+def test_mcap_logs_only_when_asked(tmp_path):
+    sweep = load_sweep(small_sweep(tmp_path))
+    run = sweep.runs[0]
+    text = run.text.replace("iterations: 2", "iterations: 1")
+    quiet = execute_run(RunTask(1, run.run_id, str(sweep.scenario_path), text, None))
+    logged = execute_run(RunTask(1, run.run_id, str(sweep.scenario_path), text, str(tmp_path / "logs" / run.run_id)))
+    assert quiet["status"] == logged["status"] == "completed"
+    assert quiet["cycles"] == logged["cycles"]                  # logging changes no figure
+    assert sorted(p.name for p in (tmp_path / "logs" / run.run_id).iterdir()) == ["cycle-01.mcap",
+                                                                                 "cycle-01.state.npz"]
+    assert not list(tmp_path.glob("**/*.mcap"))[1:]             # and the quiet run wrote none

@@ -74,7 +74,8 @@ def parser() -> argparse.ArgumentParser:
                         "runs in this process, one after another")
     p.add_argument("--out", type=_nonempty, metavar="DIR", help="output folder (default logs/sweeps/<name>)")
     p.add_argument("--logs", action="store_true",
-                   help="write each run's MCAP logs, in DIR/logs/<run id>/ (on the worker's machine)")
+                   help="write each run's MCAP logs, in DIR/logs/<run id>/ (on the worker's machine); "
+                        "runs done before are not run again for their logs")
     p.add_argument("--draws", type=_positive, metavar="K",
                    help="take only the first K draws of each random axis (a prefix of the study)")
     return p
