@@ -85,7 +85,7 @@ def main(argv: Sequence[str]) -> int:
     from ..fmus import BuildError
     from ..scenario import ScenarioError
     from . import report, table
-    from .runner import RUNS_FOLDER, run_sweep
+    from .runner import RUNS_FOLDER, ClusterError, run_sweep
     from .spec import load_sweep, preflight, preflight_sample, validate_runs
 
     args = parser().parse_args(list(argv))
@@ -95,6 +95,8 @@ def main(argv: Sequence[str]) -> int:
         return 2
     try:
         sweep = load_sweep(args.sweep, draws=args.draws)
+        if len(sweep.runs) > 50:
+            print(f"{sweep.name}: validating {len(sweep.runs)} scenarios", flush=True)
         scenarios = validate_runs(sweep)
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
@@ -133,7 +135,11 @@ def main(argv: Sequence[str]) -> int:
              else f"on a local cluster of {args.workers or 'one per core'} worker process(es)")
     if pending:
         print(f"running {len(pending)} run(s) {where}", flush=True)
-    result = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, logs=args.logs)
+    try:
+        result = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, logs=args.logs)
+    except ClusterError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     cols = table.columns(sweep.fields)
     rows = table.rows(sweep.runs, sweep.fields, result.outcomes)
     csv_path, pq_path = table.write_table(out, rows, cols)

@@ -24,6 +24,10 @@ from .spec import RunSpec, Sweep
 RUNS_FOLDER = "runs"
 
 
+class ClusterError(RuntimeError):
+    """The scheduler could not be reached or the local cluster not started (one line)."""
+
+
 class ResultStore:
     """runs/<run_id>.json: one finished run's outcome each, written atomically."""
 
@@ -118,7 +122,11 @@ def _dask_cluster(scheduler: Optional[str], workers: Optional[int]):
     import logging
     from distributed import Client, LocalCluster
     if scheduler:
-        return Client(scheduler, timeout="20s"), None
+        try:
+            return Client(scheduler, timeout="20s"), None
+        except Exception as e:     # OSError, TimeoutError, ValueError (a malformed address), ...
+            raise ClusterError(f"cannot reach the Dask scheduler at {scheduler}: "
+                               f"{' '.join(f'{type(e).__name__}: {e}'.split())}") from None
     n = workers or os.cpu_count() or 1
     # Started with SIGINT ignored, which the worker processes inherit: Ctrl-C at the terminal
     # reaches the whole process group, and it is this process that cancels the runs and
