@@ -12,8 +12,9 @@ cycles (tests/_short_scenarios.py), `--cycles` cycles each, with stiffness+ILC. 
   - the scheduler's cost per run: 200 empty tasks through the same cluster (submit to result,
     per task), and the cluster's wall time x workers less the runs' own time, per run.
 Both tables are compared bit for bit. The machine may be shared: the ratio is measured in one
-run of this script, serial and cluster alternating on the same load, so read it with the load
-average it prints.
+run of this script, so read it with the load average and the share of a core each run got
+(CPU time over wall time), which it prints; on cores that are busy with other work, more
+workers cannot add throughput.
 """
 from __future__ import annotations
 
@@ -68,7 +69,9 @@ axes:
     serial = {t.run_id: execute_run(t) for t in tasks}
     t_serial = time.perf_counter() - t0
     own = sum(o["seconds"] for o in serial.values())
-    print(f"serial:  {t_serial:7.2f} s, {len(tasks) / t_serial:.3f} runs/s ({own / len(tasks):.3f} s a run)")
+    cpu = sum(o["cpu_seconds"] for o in serial.values())
+    print(f"serial:  {t_serial:7.2f} s, {len(tasks) / t_serial:.3f} runs/s ({own / len(tasks):.3f} s a run, "
+          f"{cpu / len(tasks):.3f} s CPU: {100 * cpu / own:.0f} % of a core)")
 
     from distributed import wait
     t_start = time.perf_counter()
@@ -83,8 +86,10 @@ axes:
         t_cluster = time.perf_counter() - t0
         outcomes = {o["run_id"]: o for o in results}
         worker_own = sum(o["seconds"] for o in results)
+        worker_cpu = sum(o["cpu_seconds"] for o in results)
         print(f"cluster: {t_cluster:7.2f} s, {len(tasks) / t_cluster:.3f} runs/s on {args.workers} workers "
-              f"(start-up {t_ready:.2f} s; with it {t_cluster + t_ready:.2f} s)")
+              f"(start-up {t_ready:.2f} s; with it {t_cluster + t_ready:.2f} s; {worker_own / len(tasks):.3f} s "
+              f"a run, {worker_cpu / len(tasks):.3f} s CPU: {100 * worker_cpu / worker_own:.0f} % of a core)")
         print(f"throughput: {t_serial / t_cluster:.2f}x serial (target >= 1.8x on 2 cores); "
               f"with the cluster's start-up {t_serial / (t_cluster + t_ready):.2f}x")
         t0 = time.perf_counter()

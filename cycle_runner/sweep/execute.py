@@ -37,7 +37,7 @@ def _one_line(text: str) -> str:
 
 def execute_run(task: RunTask) -> dict[str, Any]:
     """Run the task's scenario; returns {run_id, index, status, reason, cycles: [per cycle:
-    the FIGURE_COLUMNS, flags, kept_previous, error], seconds, worker}. status: completed,
+    the FIGURE_COLUMNS, flags, kept_previous, error], seconds, cpu_seconds, worker}. status: completed,
     lost control (a cycle flagged), stopped (a cycle stopped: FMU error or divergence) or
     failed (the run could not start)."""
     from ..cosim import CosimError
@@ -45,7 +45,7 @@ def execute_run(task: RunTask) -> dict[str, Any]:
     from ..fmus import BuildError
     from ..scenario import ScenarioError, load_scenario
 
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     out: dict[str, Any] = {"run_id": task.run_id, "index": task.index, "status": "failed",
                            "reason": None, "cycles": [],
                            "worker": f"{socket.gethostname()}:{os.getpid()}"}
@@ -88,7 +88,8 @@ def execute_run(task: RunTask) -> dict[str, Any]:
     finally:
         if run is not None:
             run.free()
-    out["seconds"] = time.perf_counter() - t0
+    out["seconds"] = time.perf_counter() - t0              # wall and CPU time: not in the table
+    out["cpu_seconds"] = time.process_time() - cpu0
     return out
 
 

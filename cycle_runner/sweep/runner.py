@@ -120,6 +120,7 @@ def _dask_cluster(scheduler: Optional[str], workers: Optional[int]):
     """(client, cluster or None): the given scheduler, else a local cluster of `workers`
     worker processes (one per core by default) of one thread each."""
     import logging
+    import dask
     from distributed import Client, LocalCluster
     if scheduler:
         try:
@@ -131,10 +132,13 @@ def _dask_cluster(scheduler: Optional[str], workers: Optional[int]):
     # Started with SIGINT ignored, which the worker processes inherit: Ctrl-C at the terminal
     # reaches the whole process group, and it is this process that cancels the runs and
     # closes the cluster.
+    # No statistical profiler in the workers: it samples the running task's stack every 10 ms
+    # for a dashboard that is not started, at a measurable cost per run.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   silence_logs=logging.ERROR)
     finally:
         signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
