@@ -1,13 +1,10 @@
 """Sweep files, their runs and results, in-process (cycle_runner/sweep/)."""
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from _sweep_files import SMALL_SWEEP, small_sweep
 from cycle_runner.cli import main

@@ -3,7 +3,6 @@ them killed mid-sweep) and the default local cluster give the serial run's table
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -16,7 +16,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Optional, TextIO
+from typing import Callable, Optional, TextIO
 
 from .execute import RunTask, execute_run, warm_fmus
 from .spec import RunSpec, Sweep
