@@ -26,4 +26,6 @@ report:
   figures: [last_percent, worst_closure_gap_mm]
   tolerance:                          # what "the cycle closes" means here
     last_percent: 25                  # cycle 10's tool RMS at most a quarter of cycle 1's
-    worst_closure_gap_mm: 0.1         # and no learned cycle opens by more than 0.1 mm
+    worst_closure_gap_mm: 0.5         # and no learned cycle opens by more than 0.5 mm: a push
+                                      # 2 N off the last one's leaves up to 4/20 of cycle 1's
+                                      # ~2.7 mm gap (docs/learning.md#push-variation-floor)
