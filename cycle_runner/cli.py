@@ -37,6 +37,7 @@ EXIT_CODES = ("Exit codes: 0 done; 1 a cycle stopped: an FMU error, or the plant
 SUBCOMMANDS: dict[str, str] = {
     "paper": ".paper.cli:main",     # the source paper's study: every law on every case, report.md
     "export": ".export.command:main",    # three FMUs and an SSP archive of one cycle
+    "sweep": ".sweep.cli:main",        # many runs of a scenario on Dask (cycle_runner/sweep/)
 }
 COMMANDS = ("run", "build", "validate", *SUBCOMMANDS)
 
