@@ -43,11 +43,14 @@ COMMANDS = ("run", "build", "validate", *SUBCOMMANDS)
 
 DESCRIPTION = """\
 Co-simulate a robot-arm trajectory controller FMU against an elastic-joint arm FMU,
-cycle after cycle, learning the assembly cycle between cycles.
+cycle after cycle: the push compensated within the cycle, the assembly cycle learned between cycles.
 
   cycle-runner scenarios/closed_curve.yaml          run the scenario (10 cycles by default)
   cycle-runner scenarios/two_link.yaml --law all    compare the control laws on the 2-link case
-  cycle-runner build --ndof 4 --out fmus/           export the two FMUs for another tool
+  cycle-runner build --ndof 4 --out fmus/           the three FMUs (controller, plant, player)
+  cycle-runner export scenarios/closed_curve.yaml --out cycle/   FMUs + SSP archive of one cycle
+  cycle-runner sweep sweeps/robustness.yaml         many runs on Dask, one table and report
+  cycle-runner paper --out paper-report             the source paper's cases, every law, a verdict a claim
   cycle-runner validate scenarios/closed_curve.yaml check a scenario and its FMUs
 
 Every cycle is logged to logs/<scenario>/<run-id>/cycle-NN.mcap (open it in Foxglove with
@@ -90,7 +93,7 @@ def _run_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="learning methods (--learning, scenario: cycle.learning):\n" + learning_methods_text()
                + "\n\nOther commands: 'cycle-runner build --help', 'cycle-runner validate --help', "
-               "'cycle-runner export --help'.\n"
+               "'cycle-runner export --help', 'cycle-runner sweep --help', 'cycle-runner paper --help'.\n"
                + EXIT_CODES + "\n" + _limits_text())
     p.add_argument("scenario", type=_scenario_file, nargs="?",
                    help="scenario YAML file (see scenarios/); not needed with --resume")

@@ -66,9 +66,12 @@ def view(tmp_path_factory):
             pytest.fail(msg)
         pytest.skip(msg)
     tmp = tmp_path_factory.mktemp("foxglove")
-    # The default run: ten cycles, stiffness model then ILC.
+    # Ten cycles of closed_curve, stiffness model then ILC: the learning view's error falls from
+    # cycle 1's 1.65 mm (the default method, online, compensates from cycle 1 on; its in-FMU
+    # pre-deflection is not in the logged q_ref, so the joint-error plot's fixed range would clip).
     subprocess.run([sys.executable, "-m", "cycle_runner.cli", str(ROOT / "scenarios" / "closed_curve.yaml"),
-                    "--out", str(tmp / "logs")], check=True, cwd=ROOT, capture_output=True, timeout=600)
+                    "--learning", "stiffness+ilc", "--out", str(tmp / "logs")],
+                   check=True, cwd=ROOT, capture_output=True, timeout=600)
     cycle = next((tmp / "logs").rglob("cycle-01.mcap"))
     run = cycle.with_name("run.mcap")
     start = _start_ns(cycle)
@@ -182,3 +185,6 @@ def test_3d_panel_draws_the_arm_from_tf(view):
     # measured 470 pixels at 6 s, a few anti-aliased edge pixels at 2 s
     assert stats[0]["contact"]["count"] < 20, stats[0]["contact"]
     assert stats[1]["contact"]["count"] > 200, stats[1]["contact"]
+    # the tool error x10 (/scene/error, violet) is drawn beside the reference at both times;
+    # measured 127 pixels at 6 s and 386 at 2 s (the links cover part of it)
+    assert min(s["error"]["count"] for s in stats) > 60, [s["error"] for s in stats]

@@ -113,6 +113,8 @@ const LINK_COLORS = {   // foxglove_scene.LINK_COLORS for link1..link4 (hue tole
   link1: { rgb: [0.25, 0.55, 0.95], tol: 8 }, link2: { rgb: [0.95, 0.55, 0.2], tol: 6 },
   link3: { rgb: [0.3, 0.8, 0.45], tol: 6 }, link4: { rgb: [0.85, 0.3, 0.75], tol: 10 },
   contact: { rgb: [0.1, 0.85, 0.95], tol: 6 },   // foxglove_scene.CONTACT_COLOR, the /scene/contact arrow
+  path: { rgb: [0.95, 0.15, 0.15], tol: 6 },      // logbook.PATH_COLOR, the traced path (/scene/path)
+  error: { rgb: [0.5, 0.1, 1.0], tol: 8 },        // logbook.ERROR_COLOR, the error x10 (/scene/error)
 };
 
 try {
