@@ -247,18 +247,6 @@ def _compile(kind: str, name: str, ndof: int, fmi_version: str, sources: Path, c
         raise BuildError(f"compiling the {kind} FMU (FMI {fmi_version}) failed:\n" + "\n".join(failed))
 
 
-def export_fmus(ndof: int, out_dir: Path, fmi_version: str = "2.0") -> list[Path]:
-    """Build every kind's FMU for `ndof` joints and copy them into `out_dir`."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for kind in KINDS:
-        built = build_fmu(kind, ndof, fmi_version=fmi_version)
-        dest = out_dir / built.path.name
-        shutil.copyfile(built.path, dest)
-        paths.append(dest)
-    return paths
-
-
 def validate(path: Path) -> list[str]:
     """Static checks of an FMU by fmpy (schema, naming, structure): the problems found."""
     from fmpy.validation import validate_fmu

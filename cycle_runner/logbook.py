@@ -365,21 +365,23 @@ def encode_tool_error(c: CycleFrame) -> ColumnMessages:
     return ColumnMessages(c.log_times[rows], Columns(tmpl, cols))
 
 
-def encode_contact_force(c: CycleFrame) -> ColumnMessages:
-    rows = c.numeric_rows
-    force = c.rec.F_contact[rows]
+def force_encoder(attr: str) -> Callable[[CycleFrame], ColumnMessages]:
+    """The encoder of a force topic of record field ``attr`` (rows, 3) N, base frame:
+    ``{"timestamp", "frame_id": "base", "force": {x, y, z}, "norm"}`` every numeric row
+    (schema cycle_runner.ContactForce)."""
     tmpl = "{" + _STAMP + ',"frame_id":"base","force":' + _XYZ + ',"norm":%s}'
-    cols = _stamp_columns(c, rows) + list(force.T) + [np.linalg.norm(force, axis=1)]
-    return ColumnMessages(c.log_times[rows], Columns(tmpl, cols))
+
+    def encode(c: CycleFrame) -> ColumnMessages:
+        rows = c.numeric_rows
+        force = getattr(c.rec, attr)[rows]
+        cols = _stamp_columns(c, rows) + list(force.T) + [np.linalg.norm(force, axis=1)]
+        return ColumnMessages(c.log_times[rows], Columns(tmpl, cols))
+    return encode
 
 
-def encode_push_estimate(c: CycleFrame) -> ColumnMessages:
-    """The controller's push estimate F_hat, as /contact/force gives the true push."""
-    rows = c.numeric_rows
-    force = c.rec.F_hat[rows]
-    tmpl = "{" + _STAMP + ',"frame_id":"base","force":' + _XYZ + ',"norm":%s}'
-    cols = _stamp_columns(c, rows) + list(force.T) + [np.linalg.norm(force, axis=1)]
-    return ColumnMessages(c.log_times[rows], Columns(tmpl, cols))
+# The human's push, and the controller's estimate of it (F_hat) in the same message shape.
+encode_contact_force = force_encoder("F_contact")
+encode_push_estimate = force_encoder("F_hat")
 
 
 def vector_encoder(attr: str) -> Callable[[CycleFrame], ColumnMessages]:
