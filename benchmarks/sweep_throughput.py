@@ -1,7 +1,7 @@
 """Sweep throughput on a local Dask cluster against the same runs one after another, and the
 scheduler's cost per run.
 
-    python benchmarks/sweep_throughput.py [--runs 16] [--cycles 3] [--workers 2]
+    python benchmarks/sweep_throughput.py [--runs 16] [--cycles 10] [--workers 2]
 
 The sweep: `--runs` Monte-Carlo draws (plant and push seeds) of closed_curve.yaml cut to 1 s
 cycles (tests/_short_scenarios.py), `--cycles` cycles each, with stiffness+ILC. Printed:
@@ -14,7 +14,18 @@ cycles (tests/_short_scenarios.py), `--cycles` cycles each, with stiffness+ILC. 
 Both tables are compared bit for bit. The machine may be shared: the ratio is measured in one
 run of this script, so read it with the load average and the share of a core each run got
 (CPU time over wall time), which it prints; on cores that are busy with other work, more
-workers cannot add throughput.
+workers cannot add throughput. Ten cycles a run by default, as in the shipped studies: with
+fewer, the fixed cost of a run (the task's transfer, the worker's own housekeeping, the idle tail
+of the last runs) weighs more against each run's own time.
+
+Measured on a quiet 2-core machine (load average 1.9 before, the local cluster with the quieter
+housekeeping and the heap of a plain process, runner.QUIET_CLUSTER and
+execute.heap_like_a_plain_process): 16 runs of 10 cycles, serial 6.62 s (0.413 s a run),
+cluster 3.48 s on 2 workers (0.418 s a run, 98 % of a core): 1.90x serial (2.42 s more for the
+cluster's start-up); 2.42 ms a task for 200 empty tasks, 16.6 ms a run outside the runs' own
+time. With --cycles 3 (0.187 s a run): 1.64x, 13.2 ms a run outside the runs. The revision before the two
+changes, --cycles 3: 1.34x, the workers' runs 0.424 s CPU against 0.319 s
+in-process. Tables bit for bit equal in every run.
 """
 from __future__ import annotations
 
@@ -36,7 +47,7 @@ def _noop(x: int) -> int:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=16)
-    ap.add_argument("--cycles", type=int, default=3)
+    ap.add_argument("--cycles", type=int, default=10)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
 

@@ -226,3 +226,16 @@ def test_mcap_logs_only_when_asked(tmp_path):
     assert sorted(p.name for p in (tmp_path / "logs" / run.run_id).iterdir()) == ["cycle-01.mcap",
                                                                                  "cycle-01.state.npz"]
     assert not list(tmp_path.glob("**/*.mcap"))[1:]             # and the quiet run wrote none
+
+
+def test_workers_heap_is_that_of_a_plain_process_only_where_dask_changed_it(monkeypatch):
+    """Dask's nanny sets MALLOC_TRIM_THRESHOLD_ for its workers; the worker plugin undoes it
+    (glibc's mallopt returns 1 for each threshold set) and leaves any other process alone."""
+    import sys
+
+    from cycle_runner.sweep.execute import heap_like_a_plain_process
+
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    assert heap_like_a_plain_process() is False
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
+    assert heap_like_a_plain_process() is sys.platform.startswith("linux")

@@ -7,8 +7,10 @@ the run is tried again elsewhere (or on the next sweep run).
 """
 from __future__ import annotations
 
+import ctypes
 import os
 import socket
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -91,6 +93,32 @@ def execute_run(task: RunTask) -> dict[str, Any]:
     out["seconds"] = time.perf_counter() - t0              # wall and CPU time: not in the table
     out["cpu_seconds"] = time.process_time() - cpu0
     return out
+
+
+# glibc mallopt parameters (malloc.h) and the largest mmap threshold its dynamic rule reaches on
+# 64-bit (DEFAULT_MMAP_THRESHOLD_MAX), with the trim threshold that rule pairs it with (twice).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_MMAP_THRESHOLD_MAX = 32 << 20
+
+
+def heap_like_a_plain_process() -> bool:
+    """Undo MALLOC_TRIM_THRESHOLD_ in this (worker) process; True if it was set and undone.
+
+    Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, which also freezes glibc's
+    mmap threshold at 128 kB: every per-cycle block (10 s of steps is ~1.6 MB) is then a fresh
+    mmap, zero-filled page by page and unmapped when freed, ~1800 page faults per simulated
+    second where a plain process has almost none (benchmarks/sweep_throughput.py prints both).
+    The thresholds set here are those glibc's dynamic rule settles on after the first large
+    free. Memory use is unchanged in effect: a run's blocks are freed at its end and reused by
+    the next run."""
+    if "MALLOC_TRIM_THRESHOLD_" not in os.environ or not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        return bool(libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)
+                    and libc.mallopt(_M_TRIM_THRESHOLD, 2 * _MMAP_THRESHOLD_MAX))
+    except (OSError, AttributeError):          # not glibc: the variable means nothing there
+        return False
 
 
 def warm_fmus(ndofs: tuple[int, ...]) -> list[str]:

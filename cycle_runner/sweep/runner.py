@@ -116,6 +116,20 @@ def tasks_for(sweep: Sweep, runs: list[RunSpec], log_root: Optional[Path]) -> li
                     str(log_root / r.run_id) if log_root is not None else None) for r in runs]
 
 
+# The local cluster's housekeeping, slowed to what a sweep of runs of seconds needs. Each
+# server (scheduler, nanny, worker) otherwise wakes every 20 ms to check its event loop, every
+# 100 ms to read its memory and every 500 ms to sample the system: ~12 % of a core on an idle
+# 2-worker cluster, and each wake-up in a worker takes the GIL from the run (which gives it up
+# at every FMU call). No statistical profiler in the workers either: it samples the running
+# task's stack every 10 ms for a dashboard that is not started.
+QUIET_CLUSTER = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",           # a blocked loop is still reported after 3 s
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
+
+
 def _dask_cluster(scheduler: Optional[str], workers: Optional[int]):
     """(client, cluster or None): the given scheduler, else a local cluster of `workers`
     worker processes (one per core by default) of one thread each."""
@@ -132,11 +146,9 @@ def _dask_cluster(scheduler: Optional[str], workers: Optional[int]):
     # Started with SIGINT ignored, which the worker processes inherit: Ctrl-C at the terminal
     # reaches the whole process group, and it is this process that cancels the runs and
     # closes the cluster.
-    # No statistical profiler in the workers: it samples the running task's stack every 10 ms
-    # for a dashboard that is not started, at a measurable cost per run.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        with dask.config.set({"distributed.worker.profile.enabled": False}):
+        with dask.config.set(QUIET_CLUSTER):
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                    silence_logs=logging.ERROR)
     finally:
