@@ -91,6 +91,9 @@ def relative_transforms(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return prel, Rrel
 
 
+# Links as 12 mm lines, joints as 22 mm spheres: thin beside the 10 cm curve the camera frames.
+LINK_THICKNESS = 0.012
+JOINT_SIZE = 0.022
 # The push arrow: cyan, a hue no link, axis or curve of the scene uses.
 CONTACT_COLOR = (0.1, 0.85, 0.95)
 LINK_COLORS = ((0.25, 0.55, 0.95), (0.95, 0.55, 0.2), (0.3, 0.8, 0.45), (0.85, 0.3, 0.75),
@@ -116,10 +119,15 @@ def entity(frame_id: str, eid: str, frame_locked: bool, **prims: str) -> str:
     return "".join(parts)
 
 
-def line(points: Iterable[Sequence[float]], rgb, thickness: float, loop=False) -> str:
+def line(points: Iterable[Sequence[float]], rgb, thickness: float, loop=False, *,
+         pixels: bool = False, alpha: float = 1.0) -> str:
+    """A LinePrimitive: a line strip (or loop) through points (m, the entity's frame),
+    ``thickness`` m, or screen pixels with ``pixels`` (Foxglove's scale_invariant: the same width
+    at any camera distance)."""
     pts = ",".join('{"x":%r,"y":%r,"z":%r}' % tuple(float(v) for v in p) for p in points)
-    return ('{"type":%d,"pose":%s,"thickness":%r,"scale_invariant":false,"points":[%s],"color":%s,'
-            '"colors":[],"indices":[]}' % (1 if loop else 0, _POSE_ID, float(thickness), pts, color(rgb)))
+    return ('{"type":%d,"pose":%s,"thickness":%r,"scale_invariant":%s,"points":[%s],"color":%s,'
+            '"colors":[],"indices":[]}' % (1 if loop else 0, _POSE_ID, float(thickness),
+                                           "true" if pixels else "false", pts, color(rgb, alpha)))
 
 
 def sphere(p, size: float, rgb) -> str:
@@ -146,11 +154,47 @@ def links_update(arm, T0: np.ndarray, tool_point: np.ndarray) -> str:
         pts = [(inv_i @ Tp @ np.array([0.0, 0.0, z, 1.0]))[:3] for z in (0.0, d)] + [np.zeros(3)]
         rgb = LINK_COLORS[i % len(LINK_COLORS)]
         ents.append(entity(f"link{i + 1}", f"link{i + 1}", True,
-                           lines="[" + line(pts, rgb, 0.02) + "]",
-                           spheres="[" + sphere(pts[0], 0.035, (0.2, 0.2, 0.2)) + "]"))
+                           lines="[" + line(pts, rgb, LINK_THICKNESS) + "]",
+                           spheres="[" + sphere(pts[0], JOINT_SIZE, (0.2, 0.2, 0.2)) + "]"))
     tp = np.asarray(tool_point, dtype=np.float64)
+    # the tool point: small and dark, so it hides little of the curves around it and takes no
+    # curve's colour
     ents.append(entity(TOOL_FRAME, TOOL_FRAME, True,
-                       lines="[" + line([-tp, np.zeros(3)], (0.6, 0.6, 0.6), 0.012) + "]",
-                       spheres="[" + sphere(np.zeros(3), 0.02, (0.9, 0.1, 0.1)) + "]"))
+                       lines="[" + line([-tp, np.zeros(3)], (0.6, 0.6, 0.6), 0.006) + "]",
+                       spheres="[" + sphere(np.zeros(3), 0.008, (0.15, 0.15, 0.15)) + "]"))
     return '{"deletions":[],"entities":[' + ",".join(ents) + "]}"
 
+
+
+def camera_state(points: np.ndarray, *, phi_deg: float = 45.0, theta_offset_deg: float = -90.0,
+                 fovy_deg: float = 45.0, aspect: float = 0.68, margin: float = 1.15) -> dict:
+    """The Foxglove 3D panel's cameraState that frames the bounding box of ``points`` (M, 3) m,
+    base frame (the curve and the tool on it), seen from polar angle ``phi_deg`` (0: from above)
+    and azimuth ``theta_offset_deg`` (-90: from +x, the side away from an arm based at the
+    origin, so its links lie behind the curve).
+
+    Foxglove places the camera at target + d (-sin(phi) sin(th), -sin(phi) cos(th), cos(phi)),
+    th = thetaOffset, screen up u = (cos(phi) sin(th), cos(phi) cos(th), sin(phi)), right
+    r = f x u, f the view direction. A box corner p is inside the view when its offsets from
+    the box centre c along r and u are at most tan(fov/2) times its depth d - (p - c).b, b the
+    unit vector towards the camera:
+        d = margin * max over corners of max(|(p-c).r| / tan(fovx/2), |(p-c).u| / tan(fovy/2)) + (p-c).b
+    with tan(fovx/2) = aspect tan(fovy/2), aspect = width / height of the panel (0.68: the
+    shipped per-cycle layout's 3D panel in a 1600 x 1000 window).
+    """
+    pts = np.asarray(points, np.float64).reshape(-1, 3)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    c = 0.5 * (lo + hi)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]) - c
+    ph, th = np.radians(phi_deg), np.radians(theta_offset_deg)
+    b = np.array([-np.sin(ph) * np.sin(th), -np.sin(ph) * np.cos(th), np.cos(ph)])
+    u = np.array([np.cos(ph) * np.sin(th), np.cos(ph) * np.cos(th), np.sin(ph)])
+    r = np.cross(-b, u)
+    ty = np.tan(np.radians(fovy_deg) / 2)
+    tx = aspect * ty
+    need = np.maximum(np.abs(corners @ r) / tx, np.abs(corners @ u) / ty) * margin + corners @ b
+    distance = float(max(need.max(), 1e-3))
+    return {"perspective": True, "distance": round(distance, 4), "phi": float(phi_deg),
+            "thetaOffset": float(theta_offset_deg), "targetOffset": [round(float(v), 4) for v in c],
+            "target": [0, 0, 0], "targetOrientation": [0, 0, 0, 1], "fovy": float(fovy_deg),
+            "near": 0.01, "far": 50}

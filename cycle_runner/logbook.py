@@ -27,9 +27,9 @@ Rates: "numeric", every row (``numeric_rate_hz=None``) or decimated; "scene", ``
 (default 50 Hz); "once", one message at the first scene row (the constant link entities, the
 reference curve and the tool error magnified ERROR_MAGNIFICATION times: SceneEntity lifetime 0 keeps them until replaced, and Foxglove, seeking,
 delivers each topic's latest message before the seek point, so they stay shown); "events",
-the /log events (cycle start and end, saturation on and off). Decimated topics take rows
-``0, s, 2s, ...`` plus the last row. So a cycle's bytes grow linearly with its length (the
-traced path goes as increments, see :func:`encode_scene_path`).
+the /log events (cycle start and end, saturation on and off); "blocks", every
+PATH_BLOCK_S among the scene rows (the traced path's history, see :func:`encode_scene_path`).
+Decimated topics take rows ``0, s, 2s, ...`` plus the last row.
 Non-finite values are left out of the numeric topics' messages (the key is absent: JSON has
 no NaN, and Foxglove Studio 1.48's JSON-schema reader rejects a ``["number", "null"]`` type, so
 the schemas say ``"number"`` and do not require the numeric fields) and the scene rows
@@ -516,29 +516,54 @@ def encode_scene_contact(c: CycleFrame) -> Messages:
     return c.times(rows), texts()
 
 
-# The traced path: red, a hue no link, the reference (green) or the push arrow (cyan) uses.
+# The traced path: red, a hue no link, the reference (green) or the push arrow (cyan) uses; a
+# 3 px line drawn over the reference's 8 px band, so it leaves the band where the tool is more
+# than about 3 px off the curve (about 0.6 mm at the shipped camera).
 PATH_COLOR = (0.95, 0.15, 0.15)
-PATH_WHOLE_COLOR = (0.95, 0.15, 0.15, 0.35)
+PATH_PX = 3.0
+REFERENCE_COLOR = (0.2, 0.85, 0.3)
+REFERENCE_PX = 8.0
+# The traced path's history is cut in blocks of PATH_BLOCK_S (see encode_scene_path).
+PATH_BLOCK_S = 0.5
 # The tool error drawn magnified about the reference: violet, its label in the same colour.
 ERROR_MAGNIFICATION = 10.0
 ERROR_COLOR = (0.5, 0.1, 1.0)
+ERROR_PX = 2.0
 ERROR_ENTITY = "error-x%g" % ERROR_MAGNIFICATION
 
 
+def _path_block(c: CycleFrame) -> int:
+    """Scene frames per block of the traced path's history (PATH_BLOCK_S at the scene rate)."""
+    return max(1, int(round(PATH_BLOCK_S * c.scene_rate_hz)))
+
+
 def encode_scene_path(c: CycleFrame) -> Messages:
-    """The traced tool path as increments: scene frame k adds entity ``path-k``, the line
-    from frame k-1's tool point to frame k's (frame 0: its point alone), lifetime 0, so the
-    pieces add up while the cycle plays and the bytes grow linearly with the cycle's length.
-    A seek restarts the trace at the seek point (the player delivers only this topic's latest
-    increment); the cycle's whole path stays shown, faint, from /scene/reference."""
+    """The traced tool path of the current block, every scene frame: entity ``path``, the line
+    through the tool points from the block's first frame ``b = B floor(k / B)`` to frame k
+    (B frames a block, PATH_BLOCK_S), replacing the last one; /scene/path_history holds the
+    path from the start to frame b. Foxglove, seeking, delivers each topic's latest message, so
+    at any time the two show the whole path traced so far, and the bytes grow as M B / 2 + M^2 / (2 B)
+    points for M frames (not M^2 / 2, as the whole path in every message would)."""
     rows = c.scene_rows
     if not len(rows):
         return _NONE
     pts = _path_points(c)
-    seg_t = '{"deletions":[],"entities":[' + _line_entity_template("%s", PATH_COLOR, 0.004) + "]}"
-    texts = [seg_t % (c.scene_stamps[0], "path-0", pts[0])]
-    texts.extend(seg_t % (c.scene_stamps[k], "path-%d" % k, pts[k - 1] + "," + pts[k]) for k in range(1, len(rows)))
-    return c.times(rows), texts
+    B = _path_block(c)
+    tmpl = '{"deletions":[],"entities":[' + _line_entity_template("path", PATH_COLOR, PATH_PX, pixels=True) + "]}"
+    return c.times(rows), [tmpl % (c.scene_stamps[k], ",".join(pts[k - k % B:k + 1])) for k in range(len(rows))]
+
+
+def encode_scene_path_history(c: CycleFrame) -> Messages:
+    """The traced path from the start to the first frame of each block (frames 0, B, 2B, ...,
+    see encode_scene_path): entity ``path-history``, replacing the last one."""
+    rows = c.scene_rows
+    if not len(rows):
+        return _NONE
+    pts = _path_points(c)
+    ks = list(range(0, len(rows), _path_block(c)))
+    tmpl = ('{"deletions":[],"entities":['
+            + _line_entity_template("path-history", PATH_COLOR, PATH_PX, pixels=True) + "]}")
+    return c.times(rows[ks]), [tmpl % (c.scene_stamps[k], ",".join(pts[:k + 1])) for k in ks]
 
 
 def _path_points(c: CycleFrame) -> list[str]:
@@ -548,29 +573,24 @@ def _path_points(c: CycleFrame) -> list[str]:
     return got
 
 
-def _line_entity_template(eid: str, rgba, thickness: float) -> str:
-    """A base-frame SceneEntity with one line strip: slots for the timestamp body, (the id if
-    ``eid`` is ``%s``) and the points."""
-    line = scene.line([], rgba[:3], thickness).replace('"points":[]', '"points":[\x00]')
-    if len(rgba) == 4:
-        line = line.replace(scene.color(rgba[:3]), scene.color(rgba[:3], rgba[3]))
-    ent = scene.entity(BASE_FRAME, "@id@", False, lines="[" + line + "]")
-    return ent.replace('"@id@"', '"%s"' if eid == "%s" else json.dumps(eid)).replace("\x00", "%s")
+def _line_entity_template(eid: str, rgb, thickness: float, pixels: bool = False) -> str:
+    """A base-frame SceneEntity with one line strip (thickness m, or px with ``pixels``): slots
+    for the timestamp body and the points."""
+    line = scene.line([], rgb, thickness, pixels=pixels).replace('"points":[]', '"points":[\x00]')
+    ent = scene.entity(BASE_FRAME, eid, False, lines="[" + line + "]")
+    return ent.replace("\x00", "%s")
 
 
 def encode_scene_reference(c: CycleFrame) -> Messages:
-    """The cycle's curves, once at the first scene frame (lifetime 0; a seek gets this message
-    as the topic's latest): ``reference``, the whole reference curve, and ``path-whole``, the
-    whole traced path, faint, which /scene/path's increments retrace while the cycle plays
-    (scene-rate points)."""
+    """The reference curve, once at the first scene frame (lifetime 0; a seek gets this message
+    as the topic's latest): entity ``reference``, an 8 px band (REFERENCE_PX) through the
+    reference tool points at the scene rows, under the traced path's 3 px line."""
     rows = c.scene_rows
     if not len(rows):
         return _NONE
     ref_pts = ",".join(_XYZ % r for r in _rows(_strs(c.rec.tool_ref[rows], c.fmt), 3))
-    ref = scene.entity(BASE_FRAME, "reference", False, lines="[" + scene.line([], (0.2, 0.85, 0.3), 0.003).replace(
-        '"points":[]', '"points":[' + ref_pts + "]") + "]") % c.scene_stamps[0]
-    whole = _line_entity_template("path-whole", PATH_WHOLE_COLOR, 0.002) % (c.scene_stamps[0], ",".join(_path_points(c)))
-    return c.times(rows[:1]), ['{"deletions":[],"entities":[' + ref + "," + whole + "]}"]
+    ref = _line_entity_template("reference", REFERENCE_COLOR, REFERENCE_PX, pixels=True) % (c.scene_stamps[0], ref_pts)
+    return c.times(rows[:1]), ['{"deletions":[],"entities":[' + ref + "]}"]
 
 
 def encode_scene_error(c: CycleFrame) -> Messages:
@@ -592,7 +612,7 @@ def encode_scene_error(c: CycleFrame) -> Messages:
     label = ('[{"pose":{"position":' + _XYZ % tuple(at) + ',"orientation":{"x":0,"y":0,"z":0,"w":1}},'
              '"billboard":true,"font_size":14,"scale_invariant":true,"color":' + scene.color(ERROR_COLOR)
              + ',"text":' + json.dumps("tool error x%g" % ERROR_MAGNIFICATION) + "}]")
-    line = scene.line([], ERROR_COLOR, 0.003).replace('"points":[]', '"points":[\x00]')
+    line = scene.line([], ERROR_COLOR, ERROR_PX, pixels=True).replace('"points":[]', '"points":[\x00]')
     ent = scene.entity(BASE_FRAME, ERROR_ENTITY, False, lines="[" + line + "]", texts=label.replace("%", "%%"))
     ent = ent.replace("\x00", line_pts.replace("%", "%%")) % c.scene_stamps[0]
     return c.times(rows[:1]), ['{"deletions":[],"entities":[' + ent + "]}"]
@@ -648,7 +668,7 @@ def encode_log(c: CycleFrame) -> Messages:
 
 # ----------------------------------------------------------------------------- the topic table
 
-RATES = ("numeric", "scene", "once", "events")
+RATES = ("numeric", "scene", "once", "events", "blocks")
 
 
 @dataclass(frozen=True)
@@ -684,7 +704,8 @@ TOPIC_TABLE: tuple[Topic, ...] = (
     Topic("/scene/links", "foxglove.SceneUpdate", encode_scene_links, ("q_link",), "once"),
     Topic("/scene/contact", "foxglove.SceneUpdate", encode_scene_contact, ("t", "F_contact", "tool"), "scene"),
     Topic("/scene/path", "foxglove.SceneUpdate", encode_scene_path, ("t", "tool"), "scene"),
-    Topic("/scene/reference", "foxglove.SceneUpdate", encode_scene_reference, ("t", "tool_ref", "tool"), "once"),
+    Topic("/scene/path_history", "foxglove.SceneUpdate", encode_scene_path_history, ("t", "tool"), "blocks"),
+    Topic("/scene/reference", "foxglove.SceneUpdate", encode_scene_reference, ("t", "tool_ref"), "once"),
     Topic("/scene/error", "foxglove.SceneUpdate", encode_scene_error, ("t", "tool", "tool_ref"), "once"),
 )
 # Topic -> schema name, in table order.

@@ -101,8 +101,8 @@ OPTS = dict(link_transforms=stub_link_transforms, scene_rate_hz=50.0, )
 
 # 300 rows at 1 ms: numeric every row; scene rows 0, 20, ..., 280 and the last (299) = 16;
 # the constant scene entities (links, reference curve, magnified error) once; /log events: start, j2 on,
-# j2 off, j4 on, end = 5.
-PER_RATE = {"numeric": 300, "scene": 16, "once": 1, "events": 5}
+# j2 off, j4 on, end = 5; the path's history at scene frames 0, 25, ... (0.5 s at 50 Hz) = 1.
+PER_RATE = {"numeric": 300, "scene": 16, "once": 1, "events": 5, "blocks": 1}
 EXPECTED = {t.name: PER_RATE[t.rate] for t in TOPIC_TABLE}
 FOXGLOVE_TOPICS = [t.name for t in TOPIC_TABLE if t.schema.startswith("foxglove.")]
 
@@ -144,7 +144,7 @@ def test_counts_exact(logged):
     path, _, stats, _ = logged
     assert read_topic_counts(path) == EXPECTED
     assert stats.counts == EXPECTED
-    assert stats.messages == sum(EXPECTED.values()) == 1588
+    assert stats.messages == sum(EXPECTED.values()) == 1589
 
 
 def test_early_stop_counts(tmp_path, arm):
@@ -155,7 +155,7 @@ def test_early_stop_counts(tmp_path, arm):
     counts = read_topic_counts(path)
     # scene rows 0..240 step 20 (13) + last row 249 = 14; links and reference curve once
     # /log: start, j2 on, j2 off, stopped early (j4 saturates only after step 250) = 4
-    per_rate = {"numeric": 250, "scene": 14, "once": 1, "events": 4}
+    per_rate = {"numeric": 250, "scene": 14, "once": 1, "events": 4, "blocks": 1}
     assert counts == {t.name: per_rate[t.rate] for t in TOPIC_TABLE}
     logs = [m[3] for m in read_messages(path, ["/log"])]
     assert logs[-1]["level"] == 3
@@ -207,7 +207,7 @@ def test_foxglove_messages_validate_against_official_schemas(logged):
         errors = list(validators[schema_name].iter_errors(data))
         assert errors == [], f"{topic}: {errors[0].message}"
         checked += 1
-    assert checked == sum(EXPECTED[t] for t in FOXGLOVE_TOPICS) == 16 * 5 + 3 + 5
+    assert checked == sum(EXPECTED[t] for t in FOXGLOVE_TOPICS) == 16 * 5 + 3 + 5 + 1
     assert sorted(validators) == ["foxglove.FrameTransforms", "foxglove.Log", "foxglove.PoseInFrame",
                                   "foxglove.SceneUpdate"]
 
@@ -303,28 +303,54 @@ def test_contact_arrow_and_path(logged):
     assert [u["deletions"][0]["id"] for u in contact if not u["entities"]] == ["contact_force"] * 13
     a = contact[8]["entities"][0]["arrows"][0]
     assert a["shaft_length"] + a["head_length"] == pytest.approx(20.0 * 0.005)
-    # the path as increments: frame k adds path-k, the line from frame k-1's tool point to
-    # frame k's; the reference curve and, faint, the cycle's whole path are sent once
+    # the path of the current block, replaced every frame: frames 0..k of the block (16 frames,
+    # all in the first 25-frame block); its history holds frame 0 alone; the reference curve once
     path = [m[3] for m in msgs if m[0] == "/scene/path"]
-    assert [[e["id"] for e in u["entities"]] for u in path] == [[f"path-{k}"] for k in range(16)]
+    assert [[e["id"] for e in u["entities"]] for u in path] == [["path"]] * 16
     assert all(e["lifetime"] == {"sec": 0, "nsec": 0} for u in path for e in u["entities"])
     refc = [m[3] for m in msgs if m[0] == "/scene/reference"]
-    assert len(refc) == 1 and [e["id"] for e in refc[0]["entities"]] == ["reference", "path-whole"]
-    assert len(refc[0]["entities"][0]["lines"][0]["points"]) == 16
-    whole = [(p["x"], p["y"], p["z"]) for p in refc[0]["entities"][1]["lines"][0]["points"]]
+    assert len(refc) == 1 and [e["id"] for e in refc[0]["entities"]] == ["reference"]
+    ref_line = refc[0]["entities"][0]["lines"][0]
+    assert len(ref_line["points"]) == 16 and ref_line["scale_invariant"] and ref_line["thickness"] == 8.0
     rows = list(range(0, 300, 20)) + [299]
-    assert np.abs(np.array(whole) - rec.tool[rows]).max() < 1e-9
-    assert [(p["x"], p["y"], p["z"]) for p in path[0]["entities"][0]["lines"][0]["points"]] == whole[:1]
-    for k in range(1, 16):
-        pts = [(p["x"], p["y"], p["z"]) for p in path[k]["entities"][0]["lines"][0]["points"]]
-        assert pts == [whole[k - 1], whole[k]]
+    for k in range(16):
+        line = path[k]["entities"][0]["lines"][0]
+        pts = np.array([(p["x"], p["y"], p["z"]) for p in line["points"]])
+        assert np.abs(pts - rec.tool[rows[:k + 1]]).max() < 1e-9
+        assert line["scale_invariant"] and line["thickness"] == 3.0
+    (hist,) = [m[3] for m in msgs if m[0] == "/scene/path_history"]
+    (p,) = hist["entities"][0]["lines"][0]["points"]
+    assert np.abs(np.array([p["x"], p["y"], p["z"]]) - rec.tool[0]).max() < 1e-9
+
+
+def test_path_and_history_show_the_whole_path_traced_so_far(arm):
+    """At any scene frame the latest /scene/path message and the latest /scene/path_history one
+    (what Foxglove shows after a seek) hold the tool points from the start to that frame, once
+    each but for the block's first, which both hold."""
+    from cycle_runner.logbook import cycle_frame, encode_scene_path, encode_scene_path_history
+    rec = make_record(arm, steps=1300)
+    c = cycle_frame(rec, arm, 1, ORIGIN, **OPTS)
+    times, texts = encode_scene_path(c)
+    htimes, htexts = encode_scene_path_history(c)
+    assert len(times) == 66 and len(htimes) == 3         # frames 0, 25, 50 (0.5 s at 50 Hz)
+
+    def points(text):
+        (line,) = json.loads(text)["entities"][0]["lines"]
+        return [(p["x"], p["y"], p["z"]) for p in line["points"]]
+    hist = [points(t) for t in htexts]
+    for k, (t, text) in enumerate(zip(times, texts)):
+        h = hist[max(i for i, ht in enumerate(htimes) if ht <= t)]
+        recent = points(text)
+        assert h[-1] == recent[0]
+        got = np.array(h + recent[1:])
+        assert got.shape == (k + 1, 3) and np.abs(got - rec.tool[c.scene_rows[:k + 1]]).max() < 1e-9
 
 
 def test_magnified_error_trace_and_colours(logged):
     """/scene/error: once, the reference plus ten times the tool error at the scene rows,
     labelled with its factor at the largest error; path and error colours are no link's."""
     from cycle_runner.foxglove_scene import CONTACT_COLOR, LINK_COLORS
-    from cycle_runner.logbook import ERROR_COLOR, ERROR_MAGNIFICATION, PATH_COLOR
+    from cycle_runner.logbook import ERROR_COLOR, ERROR_MAGNIFICATION, PATH_COLOR, REFERENCE_COLOR
     _, rec, _, msgs = logged
     upd = [m[3] for m in msgs if m[0] == "/scene/error"]
     assert len(upd) == 1 and [e["id"] for e in upd[0]["entities"]] == ["error-x10"]
@@ -342,9 +368,11 @@ def test_magnified_error_trace_and_colours(logged):
     colour = ent["lines"][0]["color"]
     assert (colour["r"], colour["g"], colour["b"]) == ERROR_COLOR
     path_colour = [m[3] for m in msgs if m[0] == "/scene/path"][3]["entities"][0]["lines"][0]["color"]
+    ref_colour = [m[3] for m in msgs if m[0] == "/scene/reference"][0]["entities"][0]["lines"][0]["color"]
+    assert (ref_colour["r"], ref_colour["g"], ref_colour["b"]) == REFERENCE_COLOR
     assert (path_colour["r"], path_colour["g"], path_colour["b"]) == PATH_COLOR
     for c in (PATH_COLOR, ERROR_COLOR):
-        for other in (*LINK_COLORS, CONTACT_COLOR, (0.2, 0.85, 0.3)):        # the reference's green
+        for other in (*LINK_COLORS, CONTACT_COLOR, REFERENCE_COLOR):
             assert np.abs(np.subtract(c, other)).max() >= 0.3, (c, other)
 
 
@@ -441,7 +469,7 @@ def test_typescript_reader_agrees(logged):
     assert res["indexed"] == py
     assert res["stream"] == py
     assert res["statistics"] == py
-    assert res["messages"] == 1588
+    assert res["messages"] == 1589
     assert res["json_errors"] == 0
     assert res["schemas"]["/tf"] == ["foxglove.FrameTransforms", "jsonschema", "json"]
     assert sorted(res["metadata"]) == ["cycle", "fmus", "logbook", "scenario"]
@@ -633,7 +661,8 @@ def _perturbed(rec, name):
 def test_a_topic_changes_only_with_the_record_fields_it_declares(arm, signal):
     """Changing one record field changes exactly the topics whose `reads` name it (for these
     records every declared field shows in the messages)."""
-    rec = make_record(arm)                        # pushed at rows 150..219, saturating twice
+    # pushed at rows 150..219, saturating twice; 700 rows: the path's history has two messages
+    rec = make_record(arm, steps=700)
     before, after = _payloads(rec, arm), _payloads(_perturbed(rec, signal), arm)
     changed = {t for t in TOPICS if before[t] != after[t]}
     declared = {t.name for t in TOPIC_TABLE if signal in t.reads}
@@ -725,3 +754,27 @@ def test_a_vector_topic_is_one_table_line(tmp_path, arm, monkeypatch):
         assert [d["vector"][a] for a in "xyz"] == pytest.approx(rec.F_contact[k].tolist(), rel=1e-8)
         assert d["norm"] == pytest.approx(float(np.linalg.norm(rec.F_contact[k])), rel=1e-8)
     assert node_counts(path)["indexed"]["/contact/force_again"] == 300
+
+
+def test_the_shipped_camera_frames_the_default_curve():
+    """The per-cycle layout's 3D camera is foxglove_scene.camera_state of closed_curve's ellipse
+    (its bounding box: centre +- semi-axes in the xy plane), seen from +x at 45 degrees."""
+    from cycle_runner.foxglove_scene import camera_state
+    from cycle_runner.scenario import load_scenario
+    traj = load_scenario(ROOT / "scenarios" / "closed_curve.yaml").trajectory
+    c, (a, b) = np.asarray(traj.center, float), traj.semi_axes
+    box = np.array([c + (sx * a, sy * b, 0.0) for sx in (-1, 1) for sy in (-1, 1)])
+    want = camera_state(box)
+    assert json.loads(LAYOUT.read_text())["configById"]["3D!cr3d"]["cameraState"] == want
+    assert want["targetOffset"] == [0.2, 0.0, 0.12] and 0.15 < want["distance"] < 0.25
+    # every corner of the box is inside the view, the widest one at the margin
+    ph, th = np.radians(want["phi"]), np.radians(want["thetaOffset"])
+    back = np.array([-np.sin(ph) * np.sin(th), -np.sin(ph) * np.cos(th), np.cos(ph)])
+    up = np.array([np.cos(ph) * np.sin(th), np.cos(ph) * np.cos(th), np.sin(ph)])
+    right = np.cross(-back, up)
+    eye = c + want["distance"] * back
+    ty = np.tan(np.radians(want["fovy"]) / 2)
+    for p in box:
+        v = p - eye
+        depth = -(v @ back)
+        assert abs(v @ right) <= 0.68 * ty * depth and abs(v @ up) <= ty * depth

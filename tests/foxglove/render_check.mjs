@@ -84,7 +84,8 @@ async function pixelStats(page, png, targets) {
       if (df > 0) h = mx === r ? ((g_ - b) / df) % 6 : mx === g_ ? (b - r) / df + 2 : (r - g_) / df + 4;
       return [(h * 60 + 360) % 360, mx === 0 ? 0 : df / mx, mx];
     };
-    const out = Object.fromEntries(Object.entries(targets).map(([k, t]) => [k, { ...t, hue: hsv(...t.rgb)[0], count: 0, sx: 0, sy: 0 }]));
+    const out = Object.fromEntries(Object.entries(targets).map(([k, t]) => [k, { ...t, hue: hsv(...t.rgb)[0], count: 0, sx: 0, sy: 0,
+      mask: new Uint8Array(img.width * img.height) }]));
     let background = 0, counted = 0;
     const bg = [d[0], d[1], d[2]];
     for (let y = 0; y < img.height; y++) {
@@ -97,13 +98,32 @@ async function pixelStats(page, png, targets) {
         if (s < 0.45 || v < 0.25) continue;
         for (const o of Object.values(out)) {
           const dh = Math.min(Math.abs(h - o.hue), 360 - Math.abs(h - o.hue));
-          if (dh <= o.tol) { o.count++; o.sx += x; o.sy += y; }
+          if (dh <= o.tol) { o.count++; o.sx += x; o.sy += y; o.mask[y * img.width + x] = 1; }
+        }
+      }
+    }
+    // A target with away_from: its pixels with no pixel of that target within `radius` px (a
+    // square window), e.g. the traced path's pixels off the reference's band.
+    for (const o of Object.values(out)) {
+      if (!o.away_from) continue;
+      const other = out[o.away_from].mask, r = o.radius;
+      o.away = 0;
+      for (let y = 0; y < img.height; y++) {
+        for (let x = 0; x < img.width; x++) {
+          if (!o.mask[y * img.width + x]) continue;
+          let near = false;
+          for (let yy = Math.max(0, y - r); yy <= Math.min(img.height - 1, y + r) && !near; yy++) {
+            for (let xx = Math.max(0, x - r); xx <= Math.min(img.width - 1, x + r); xx++) {
+              if (other[yy * img.width + xx]) { near = true; break; }
+            }
+          }
+          if (!near) o.away++;
         }
       }
     }
     for (const o of Object.values(out)) {
       o.cx = o.count ? o.sx / o.count : null; o.cy = o.count ? o.sy / o.count : null;
-      delete o.sx; delete o.sy;
+      delete o.sx; delete o.sy; delete o.mask;
     }
     return { width: img.width, height: img.height, background_fraction: background / counted, colors: out };
   }, { b64: png.toString("base64"), targets });
@@ -113,7 +133,10 @@ const LINK_COLORS = {   // foxglove_scene.LINK_COLORS for link1..link4 (hue tole
   link1: { rgb: [0.25, 0.55, 0.95], tol: 8 }, link2: { rgb: [0.95, 0.55, 0.2], tol: 6 },
   link3: { rgb: [0.3, 0.8, 0.45], tol: 6 }, link4: { rgb: [0.85, 0.3, 0.75], tol: 10 },
   contact: { rgb: [0.1, 0.85, 0.95], tol: 6 },   // foxglove_scene.CONTACT_COLOR, the /scene/contact arrow
-  path: { rgb: [0.95, 0.15, 0.15], tol: 6 },      // logbook.PATH_COLOR, the traced path (/scene/path)
+  reference: { rgb: [0.2, 0.85, 0.3], tol: 5 },   // logbook.REFERENCE_COLOR, the reference band (/scene/reference)
+  // logbook.PATH_COLOR, the traced path (/scene/path, /scene/path_history); away: its pixels more
+  // than 4 px from the reference's band
+  path: { rgb: [0.95, 0.15, 0.15], tol: 6, away_from: "reference", radius: 4 },
   error: { rgb: [0.5, 0.1, 1.0], tol: 8 },        // logbook.ERROR_COLOR, the error x10 (/scene/error)
 };
 
