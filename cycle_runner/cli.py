@@ -560,6 +560,9 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
         header, table = cycle_table(figs, _floor(run, scenario, figs), corners=bool(run.corners))
         notes = ((["F_hat: the controller's push estimate along the push, mean over its plateau"]
                   if "F_hat N" in header else [])
+                 + ([f"% of c1: of this run's cycle 1, which {scenario.cycle.learning} already "
+                     "compensates in the cycle; motor: against the reference the controller tracks"]
+                    if run.compensates_push else [])
                  + (["floor: what the push's change from the previous cycle leaves, as % of cycle 1"]
                     if "floor %" in header else []))
         note = f" ({'; '.join(notes)})" if notes else ""
@@ -580,9 +583,12 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
 
 
 def _floor(run, scenario, figs):
-    """The push-variation floor per cycle (m), or None where it does not apply: no push, or no
-    learning between cycles (docs/learning.md#push-variation-floor)."""
-    if scenario.disturbances.contact is None or scenario.cycle.learning == "none" or not figs:
+    """The push-variation floor per cycle (m), or None where it does not apply: no push, no
+    learning between cycles, or the push compensated inside the cycle, whose estimate follows
+    each cycle's own push (docs/learning.md#push-variation-floor)."""
+    from .summary import floor_applies
+    if (scenario.disturbances.contact is None or not floor_applies(scenario.cycle.learning, run.compensates_push)
+            or not figs):
         return None
     import numpy as np
     from .metrics import push_variation_floor

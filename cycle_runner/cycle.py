@@ -39,7 +39,7 @@ from .cosim import CoSimulation, CosimError, FMUInstance
 from .disturbances import contact_force_profile, cycle_push_magnitudes, cycle_torque_error_phases
 from .fmu_parameters import scenario_parameters
 from .fmus import build_fmu
-from .metrics import CycleFigures, corner_windows, cycle_figures, push_estimate_along
+from .metrics import CycleFigures, corner_windows, cycle_figures, push_estimate_along, tracked_reference
 from .record import CycleRecord
 from .laws import LAWS
 from .learning import LEARNERS, CycleObservation, Learner, make_learner
@@ -210,6 +210,13 @@ class AssemblyRun:
         plant_params, controller_params = scenario_parameters(s, self.true_arm, q0)
         self.plant.set_parameters(plant_params)
         self.controller.set_parameters(controller_params)
+        # Where the controller pre-deflects for its push estimate, the joint figures take the
+        # reference it tracks, q_ref - K^-1 J_c(q_ref)^T F_hat (tracked_reference), J_c the
+        # contact point's Jacobian, K the controller's stiffness.
+        self.compensates_push = int(controller_params.get("push_compensation", 0)) != 0
+        self.contact_point = (int(controller_params["contact_link"]),
+                              np.asarray(controller_params["contact_point"], float))
+        self.controller_stiffness = np.asarray(controller_params["stiffness"], float)
         self.sim = CoSimulation(self.controller, self.plant, self.step, s.cosim.coupling)
         p0 = self.predeflected
         self.sim.initialize(np.concatenate([p0.q[0], p0.dq[0], p0.ddq[0]]))
@@ -352,10 +359,14 @@ class AssemblyRun:
     def figures(self, cycle: int, rec: CycleRecord, correction: JointOffset, push: float,
                 completed: bool) -> CycleFigures:
         """The cycle's figures. On a closed curve the joint error is the encoders' against the
-        reference the controller was given; on an open joint reference it is against the
+        reference the controller tracks (the one it was given, pre-deflected inside it for the
+        push estimate where its method compensates in the cycle); on an open joint reference it is against the
         scenario's own reference (before any learned correction), the error the task is about."""
         k = rec.rows - 1  # steps: the end row starts none
         q_ref = rec.q_ref[:k] if self.closed else self.predeflected.q[:k]
+        if self.closed and self.compensates_push:   # the reference the controller tracks
+            J_c = point_jacobian(self.nominal, rec.q_ref[:k], *self.contact_point)
+            q_ref = tracked_reference(q_ref, J_c, rec.F_hat[:k], self.controller_stiffness)
         figures = cycle_figures(cycle, rec.tool, rec.tool_ref, rec.q[:k], q_ref,
                                 self.jacobians[:k], rec.tau[:k], rec.saturated[:k], correction.q,
                                 self.step, push, min(self.closure_row, k), self.corners, completed)

@@ -120,8 +120,9 @@ class CycleFigures:
     tool_max: float             # m
     closure_gap: float          # m, |x(T) - x(0)|, T the time the curve closes
     closure_to_reference: float  # m, |x(T) - x_ref(0)|
-    joint_rms: float            # rad, RMS of the encoder-side error q_m - q_ref
-    encoder_error_at_tool: float  # m, RMS of |J (q_m - q_ref)|: what the encoders see, at the tool
+    joint_rms: float            # rad, RMS of the encoder-side error q_m - q_d, q_d the reference
+                                # the controller tracks (metrics.tracked_reference)
+    encoder_error_at_tool: float  # m, RMS of |J (q_m - q_d)|: what the encoders see, at the tool
     torque_rms: float           # N m
     torque_variation: float     # N m
     saturation_time: float      # s
@@ -174,6 +175,16 @@ def push_estimate_along(F_hat: np.ndarray, F_contact: np.ndarray, full: float = 
         return 0.0
     on = norm >= full * norm.max()
     return float(np.mean(np.einsum("ki,ki->k", np.asarray(F_hat, float)[on], F[on]) / norm[on]))
+
+
+def tracked_reference(q_ref: np.ndarray, J_contact: np.ndarray, F_hat: np.ndarray,
+                      stiffness: np.ndarray) -> np.ndarray:
+    """The reference a controller that compensates the push inside the cycle tracks: the one
+    it was given, pre-deflected for its push estimate (fmu/controller/push_observer.c),
+        q_d = q_ref - K^-1 J_c(q_ref)^T F_hat.
+    q_ref (N, n) rad; J_contact (N, 3, n) m/rad, the contact point's Jacobian at q_ref; F_hat
+    (N, 3) N, the controller's estimate of each step; stiffness (n,) N m/rad -> (N, n) rad."""
+    return q_ref - np.einsum("kin,ki->kn", J_contact, F_hat) / np.asarray(stiffness, float)
 
 
 def push_variation_floor(pushes: np.ndarray, first_tool_rms: float) -> np.ndarray:

@@ -61,6 +61,15 @@ def _csv_cell(value, scale: float):
     return float(value) * scale
 
 
+def floor_applies(learning: str, compensates_push: bool) -> bool:
+    """Whether the push-variation floor (docs/learning.md#push-variation-floor) bounds a run:
+    its method learns between cycles (stiffness, ilc, stiffness+ilc, the +ilc methods) and the
+    controller does not compensate the push inside the cycle (``compensates_push``: online,
+    sensor and their +ilc, on an elastic arm), whose estimate follows each cycle's own push."""
+    from .learning import LEARNERS, NoLearning
+    return not issubclass(LEARNERS[learning].cls, NoLearning) and not compensates_push
+
+
 def cycle_table(figures: Sequence[CycleFigures], floor: np.ndarray | None,
                 corners: bool) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
     """The printed per-cycle table: (header, rows of text), every number with its unit in the

@@ -223,3 +223,27 @@ def test_run_log_leaves_non_finite_values_out_of_their_messages(tmp_path):
     assert joint[100]["error_mrad"] == {"j1": pytest.approx(0.1)}
     (fig,) = [m for *_, m in read_messages(log.path, [FIGURES_TOPIC])]
     assert "floor_mm" not in fig and fig["tool_rms_mm"] == pytest.approx(3.0)   # no floor: left out
+
+
+def test_the_floor_applies_only_to_methods_that_learn_the_push_between_cycles():
+    from cycle_runner.learning import LEARNERS
+    from cycle_runner.summary import floor_applies
+    got = {m: floor_applies(m, compensates_push=bool(LEARNERS[m].controller_parameters.get("push_compensation")))
+           for m in LEARNERS}
+    assert got == {"none": False, "stiffness": True, "ilc": True, "stiffness+ilc": True,
+                   "online": False, "online+ilc": False, "sensor": False, "sensor+ilc": False}
+    # online+ilc on a rigid arm (no pre-deflection, the compensation off): ILC alone, floored
+    assert floor_applies("online+ilc", compensates_push=False)
+
+
+def test_tracked_reference_is_the_reference_pre_deflected_for_the_push_estimate():
+    """q_d = q_ref - K^-1 J^T F_hat: a 20 N push along -y on a point whose Jacobian has
+    dy/dq_j = 0.3 m, K = 300 N m/rad gives 20 mrad on joint j."""
+    from cycle_runner.metrics import tracked_reference
+    q_ref = np.full((2, 2), 0.5)
+    J = np.zeros((2, 3, 2))
+    J[:, 1, 0] = 0.3
+    J[1, 0, 1] = 0.2
+    F = np.array([[0.0, -20.0, 0.0], [10.0, 0.0, 0.0]])
+    got = tracked_reference(q_ref, J, F, np.array([300.0, 400.0]))
+    assert np.allclose(got, [[0.5 + 0.02, 0.5], [0.5, 0.5 - 0.005]], rtol=0, atol=1e-15)
