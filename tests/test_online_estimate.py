@@ -234,3 +234,33 @@ def test_the_summary_shows_f_hat_and_the_sensor_a_method_needs(capsys):
     assert push == 20.50 and abs(f_hat - push) < 0.05     # the sensor's reading, no noise
     assert "learning sensor: needs the force sensor" in out
     assert re.search(r"push 20\.50 N, sat 0\.000 s, F_hat 20\.[45]\d N", out)   # the progress line
+
+
+@pytest.mark.parametrize("learning", ["online", "sensor"])
+def test_the_per_cycle_layouts_fixed_ranges_hold_a_compensated_cycle(learning):
+    """The per-cycle layout's joint-error plot shows 1e3 (q - q_ref) (mrad) against the master's
+    q_ref, which a method compensating in the cycle pre-deflects further inside the controller
+    (measured on closed_curve's cycle 1: up to 12.3 mrad, online); its fixed range holds that, and
+    the tool-error and force ranges hold the cycle too (the render check covers an uncorrected
+    cycle 1)."""
+    import json
+    layout = json.loads((SCENARIOS.parent / "layouts" / "cycle-runner.foxglove-layout.json").read_text())
+    ranges = {pid: (cfg["minYValue"], cfg["maxYValue"]) for pid, cfg in layout["configById"].items()
+              if pid in ("Plot!crjerr", "Plot!crtool", "Plot!crforce")}
+    s = with_overrides(load_scenario(SCENARIOS / "closed_curve.yaml"), iterations=1, learning=learning)
+    run = AssemblyRun(s, None, log=False)
+    try:
+        (result,) = list(run.cycles())
+    finally:
+        run.free()
+    rec = result.record
+    k = rec.rows
+    joint = 1e3 * (rec.q[:k] - rec.q_ref[:k])
+    tool = 1e3 * (rec.tool[:k] - rec.tool_ref[:k])
+    force = rec.F_contact[:k]
+    assert 5.0 < np.abs(joint).max(), np.abs(joint).max()      # the pre-deflection shows
+    for pid, values in (("Plot!crjerr", joint), ("Plot!crtool", tool), ("Plot!crforce", force)):
+        lo, hi = ranges[pid]
+        assert lo <= values.min() and values.max() <= hi, (pid, values.min(), values.max())
+    assert np.linalg.norm(tool, axis=1).max() <= ranges["Plot!crtool"][1]
+    assert np.linalg.norm(force, axis=1).max() <= ranges["Plot!crforce"][1]
