@@ -60,9 +60,10 @@ def test_every_cycle_has_the_same_topics_and_counts_from_the_same_origin(logged_
     assert counts[0] == counts[1] == counts[2]
     c = counts[0]
     # 10 s at 1 ms: 10001 rows (the last is the end of the cycle) on the numeric topics;
-    # 3D topics at 50 Hz: every 20th row plus the last; the constant entities once.
+    # 3D topics at 50 Hz: every 20th row plus the last; the constant entities once; the traced
+    # path's history every 25 scene frames (0.5 s): frames 0, 25, ..., 500 = 21.
     assert set(c) == set(TOPICS)
-    per_rate = {"numeric": 10001, "scene": 501, "once": 1}
+    per_rate = {"numeric": 10001, "scene": 501, "once": 1, "blocks": 21}
     for topic in TOPIC_TABLE:
         if topic.rate in per_rate:
             assert c[topic.name] == per_rate[topic.rate], topic.name
