@@ -53,10 +53,10 @@ cycle after cycle: the push compensated within the cycle, the assembly cycle lea
   cycle-runner paper --out paper-report             the source paper's cases, every law, a verdict a claim
   cycle-runner validate scenarios/closed_curve.yaml check a scenario and its FMUs
 
-Every cycle is logged to logs/<scenario>/<run-id>/cycle-NN.mcap (open it in Foxglove with
-layouts/cycle-runner.foxglove-layout.json); run.mcap there holds every cycle side by side
-(open it with layouts/learning.foxglove-layout.json to compare cycles), with summary.json,
-summary.csv and summary.png. --law all puts a run folder per law in one comparison folder,
+Every cycle is logged to logs/<scenario>/<run-id>/cycle-NN.mcap (open it in Foxglove with the
+cycle-runner.foxglove-layout.json there: the shipped layout, its 3D camera on the run's curve);
+run.mcap there holds every cycle side by side (open it with layouts/learning.foxglove-layout.json
+to compare cycles), with summary.json, summary.csv and summary.png. --law all puts a run folder per law in one comparison folder,
 with comparison.csv and comparison.png.
 """
 
@@ -383,6 +383,20 @@ def cmd_run(args) -> int:
 
 
 RUN_FILE = "run.json"   # in a run folder: how the run was started, for --resume
+CYCLE_LAYOUT = "cycle-runner.foxglove-layout.json"   # the shipped per-cycle layout, and a run's copy
+
+
+def _write_cycle_layout(run_dir: Path, curve) -> None:
+    """The run folder's copy of the per-cycle Foxglove layout, its 3D camera on this run's curve."""
+    import json
+    from .foxglove_scene import layout_with_camera
+    # layouts/ of the checkout, or its copy installed as the package data cycle_runner.layouts
+    here = Path(__file__).resolve().parent
+    folder = here.parent / "layouts"
+    if not folder.is_dir():
+        folder = here / "layouts"
+    shipped = json.loads((folder / CYCLE_LAYOUT).read_text())
+    (run_dir / CYCLE_LAYOUT).write_text(json.dumps(layout_with_camera(shipped, curve), indent=1) + "\n")
 
 
 def _cmd_resume(args) -> int:
@@ -461,6 +475,7 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
                 given_dir.mkdir(parents=True, exist_ok=False)
             run_dir = run.run_dir = given_dir if given_dir is not None else new_run_dir(scenario, None)
             (run_dir / RUN_FILE).write_text(json.dumps(how or {}, indent=2) + "\n")
+            _write_cycle_layout(run_dir, run.reference.x)
         except OSError as e:
             print(f"error: cannot create the run folder: {e}", file=sys.stderr)
             run.free()

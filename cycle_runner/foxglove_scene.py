@@ -91,9 +91,9 @@ def relative_transforms(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return prel, Rrel
 
 
-# Links as 12 mm lines, joints as 22 mm spheres: thin beside the 10 cm curve the camera frames.
-LINK_THICKNESS = 0.012
-JOINT_SIZE = 0.022
+# Links as 8 mm lines, joints as 16 mm spheres: thin beside the 10 cm curve the camera frames.
+LINK_THICKNESS = 0.008
+JOINT_SIZE = 0.016
 # The push arrow: cyan, a hue no link, axis or curve of the scene uses.
 CONTACT_COLOR = (0.1, 0.85, 0.95)
 LINK_COLORS = ((0.25, 0.55, 0.95), (0.95, 0.55, 0.2), (0.3, 0.8, 0.45), (0.85, 0.3, 0.75),
@@ -166,12 +166,13 @@ def links_update(arm, T0: np.ndarray, tool_point: np.ndarray) -> str:
 
 
 
-def camera_state(points: np.ndarray, *, phi_deg: float = 45.0, theta_offset_deg: float = -90.0,
+def camera_state(points: np.ndarray, *, phi_deg: float = 45.0, theta_offset_deg: float | None = None,
                  fovy_deg: float = 45.0, aspect: float = 0.68, margin: float = 1.15) -> dict:
     """The Foxglove 3D panel's cameraState that frames the bounding box of ``points`` (M, 3) m,
     base frame (the curve and the tool on it), seen from polar angle ``phi_deg`` (0: from above)
-    and azimuth ``theta_offset_deg`` (-90: from +x, the side away from an arm based at the
-    origin, so its links lie behind the curve).
+    and azimuth ``theta_offset_deg``; by default from the side away from the arm's base (the
+    origin), th = atan2(-c_x, -c_y) for the box centre c, so the links lie behind the curve
+    (-90: from +x, for a curve ahead of the base along x).
 
     Foxglove places the camera at target + d (-sin(phi) sin(th), -sin(phi) cos(th), cos(phi)),
     th = thetaOffset, screen up u = (cos(phi) sin(th), cos(phi) cos(th), sin(phi)), right
@@ -185,6 +186,8 @@ def camera_state(points: np.ndarray, *, phi_deg: float = 45.0, theta_offset_deg:
     pts = np.asarray(points, np.float64).reshape(-1, 3)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     c = 0.5 * (lo + hi)
+    if theta_offset_deg is None:
+        theta_offset_deg = float(np.round(np.degrees(np.arctan2(-c[0], -c[1])), 1)) if np.hypot(c[0], c[1]) > 1e-9 else -90.0
     corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]) - c
     ph, th = np.radians(phi_deg), np.radians(theta_offset_deg)
     b = np.array([-np.sin(ph) * np.sin(th), -np.sin(ph) * np.cos(th), np.cos(ph)])
@@ -198,3 +201,13 @@ def camera_state(points: np.ndarray, *, phi_deg: float = 45.0, theta_offset_deg:
             "thetaOffset": float(theta_offset_deg), "targetOffset": [round(float(v), 4) for v in c],
             "target": [0, 0, 0], "targetOrientation": [0, 0, 0, 1], "fovy": float(fovy_deg),
             "near": 0.01, "far": 50}
+
+
+def layout_with_camera(layout: dict, points: np.ndarray) -> dict:
+    """A copy of a Foxglove layout (its JSON as a dict) whose 3D panels' cameras frame
+    ``points`` (M, 3) m (camera_state)."""
+    out = json.loads(json.dumps(layout))
+    for pid, cfg in out["configById"].items():
+        if pid.startswith("3D!"):
+            cfg["cameraState"] = camera_state(points)
+    return out

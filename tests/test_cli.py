@@ -41,8 +41,11 @@ def logged_run(tmp_path_factory):
 def test_run_writes_one_mcap_per_cycle_and_a_summary(logged_run):
     names = sorted(p.name for p in logged_run.iterdir())
     assert names == ["cycle-01.mcap", "cycle-01.state.npz", "cycle-02.mcap", "cycle-02.state.npz",
-                     "cycle-03.mcap", "cycle-03.state.npz", "run.json", "run.mcap", "summary.csv",
-                     "summary.json", "summary.png", "timings.json"]
+                     "cycle-03.mcap", "cycle-03.state.npz", "cycle-runner.foxglove-layout.json", "run.json",
+                     "run.mcap", "summary.csv", "summary.json", "summary.png", "timings.json"]
+    # the per-cycle layout with the camera on this run's curve: closed_curve's, the shipped one
+    shipped = json.loads((ROOT / "layouts" / "cycle-runner.foxglove-layout.json").read_text())
+    assert json.loads((logged_run / "cycle-runner.foxglove-layout.json").read_text()) == shipped
     summary = json.loads((logged_run / "summary.json").read_text())
     assert [c["cycle"] for c in summary["cycles"]] == [1, 2, 3]
     assert summary["learning"] == "stiffness+ilc"

@@ -778,3 +778,20 @@ def test_the_shipped_camera_frames_the_default_curve():
         v = p - eye
         depth = -(v @ back)
         assert abs(v @ right) <= 0.68 * ty * depth and abs(v @ up) <= ty * depth
+
+
+def test_a_curve_elsewhere_gets_a_camera_from_its_side_away_from_the_base():
+    """ur5e_closed_curve's ellipse (centre (-0.45, -0.15, 0.25) m, semi-axes 0.10, 0.08 m): the
+    run's layout copy looks at its centre from beyond it, azimuth atan2(0.45, 0.15) = 71.6 deg,
+    from farther than for the 10 cm ellipse."""
+    from cycle_runner.foxglove_scene import camera_state, layout_with_camera
+    c = np.array([-0.45, -0.15, 0.25])
+    box = np.array([c + (sx * 0.10, sy * 0.08, 0.0) for sx in (-1, 1) for sy in (-1, 1)])
+    shipped = json.loads(LAYOUT.read_text())
+    got = layout_with_camera(shipped, box)
+    cam = got["configById"]["3D!cr3d"]["cameraState"]
+    assert cam == camera_state(box) and cam["targetOffset"] == [-0.45, -0.15, 0.25]
+    assert cam["thetaOffset"] == 71.6 and cam["distance"] > shipped["configById"]["3D!cr3d"]["cameraState"]["distance"]
+    # only the camera changes
+    got["configById"]["3D!cr3d"]["cameraState"] = shipped["configById"]["3D!cr3d"]["cameraState"]
+    assert got == shipped

@@ -7,7 +7,8 @@
 // problems, page errors, error snackbars, crashed panels, the topic list, each Plot panel's
 // data (its own "Download plot data as CSV": per series the point count, value and x range; at
 // a job's first time only),
-// the Log panel's text, and pixel statistics of the 3D panel's canvas. Screenshots go to
+// the Log panel's text, pixel statistics of the 3D panel's canvas, and the seconds from the page
+// load to the first plot point (first_plot_s, at a job's first time) and to the end (seconds). Screenshots go to
 // <out dir> as <name>-<k>.png (the app) and <name>-3d-<k>.png. The chromium binary:
 // $CHROMIUM or /usr/bin/chromium.
 import { writeFileSync, readFileSync } from "node:fs";
@@ -160,6 +161,10 @@ try {
     page.on("pageerror", (e) => load.page_errors.push(String(e.stack || e).slice(0, 1000)));
     const url = `${base}/index.html?ds=remote-file&ds.url=${encodeURIComponent(base + "/log.mcap")}`
       + `&layoutId=cycle-runner&time=${encodeURIComponent(time)}`;
+    // the 3D panel's one-time "Open settings" hint would cover the scene in the screenshots:
+    // the user profile says it was shown
+    await page.addInitScript(() => localStorage.setItem("studio.profile-data",
+      JSON.stringify({ onboarding: { settingsTooltipShownForPanelTypes: ["3D"] } })));
     const t0 = Date.now();
     await page.goto(url, { timeout: 120000 });
     load.boot = await until("the app to boot", () => page.evaluate(() => window.__boot?.stage !== "start" && window.__boot));
@@ -175,6 +180,9 @@ try {
       for (const id of plotIds) now[id] = await plotData(page, layout.configById[id].foxglovePanelTitle);
       const total = (p) => Object.values(p).flatMap((s) => Object.values(s)).reduce((a, s) => a + s.count, 0);
       const done = total(now) > 0 && total(now) === total(plots);
+      // the first poll with a point in some plot: the time to the first plot line (to the 2 s
+      // polling and the CSV downloads' time)
+      if (total(now) > 0 && load.first_plot_s === undefined) load.first_plot_s = (Date.now() - t0) / 1000;
       if (process.env.RENDER_DEBUG) console.error(job.name, total(now), new Date().toISOString());
       plots = now;
       return done;
