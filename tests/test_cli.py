@@ -116,13 +116,26 @@ def test_second_reader_reads_a_run_log(logged_run):
     assert res["json_errors"] == 0
 
 
-def test_two_link_comparison_prints_every_law(capsys):
-    code = main([str(TWO_LINK), "--law", "all", "--no-log"])
+def test_two_link_comparison_prints_every_law_and_writes_one_comparison_folder(capsys, tmp_path):
+    code = main([str(TWO_LINK), "--law", "all", "--out", str(tmp_path)])
     assert code == 0
     out = capsys.readouterr().out
-    table = out[out.index("comparison of laws"):].splitlines()[2:]
-    rows = {line.split()[0]: [float(x) for x in line.split()[1:]] for line in table}
+    table = out[out.index("comparison of laws"):out.index("comparison folder:")].splitlines()[2:]
+    rows = {line.split()[0]: [float(x) for x in line.split()[1:]] for line in table if line.strip()}
     assert sorted(rows) == sorted(LAW_NAMES)
+    # one folder: a run folder per law, the printed table as CSV (units in the column names) and
+    # the figure of every law's error against time
+    (folder,) = (tmp_path / "two_link").iterdir()
+    assert sorted(p.name for p in folder.iterdir()) == sorted([*LAW_NAMES, "comparison.csv", "comparison.png"])
+    for law in LAW_NAMES:
+        assert (folder / law / "summary.csv").is_file() and (folder / law / "cycle-01.mcap").is_file(), law
+    csv = [line.split(",") for line in (folder / "comparison.csv").read_text().splitlines()]
+    assert csv[0] == ["law", "RMS_e_rad", "max_e_rad", "t(|e|<1e-3)_s", "TV_tau_N_m", "sat_s",
+                      "RMS_e_t>5s_rad", "TV_tau_t>5s_N_m/s"]
+    assert [r[0] for r in csv[1:]] == list(rows)
+    for r in csv[1:]:
+        assert [float(x) for x in r[1:]] == pytest.approx(rows[r[0]], rel=1e-3), r
+    assert (folder / "comparison.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # Columns: RMS e, max e, t(|e|<1e-3), TV tau, sat, steady RMS e, steady TV tau/s.
     for law in ("smc", "stsmc", "fastsmc"):
         assert rows[law][2] < 3.0  # every sliding-mode law tracks within 3 s

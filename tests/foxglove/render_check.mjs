@@ -8,9 +8,10 @@
 // data (its own "Download plot data as CSV": per series the point count, value and x range; at
 // a job's first time only),
 // the Log panel's text, pixel statistics of the 3D panel's canvas, and the seconds from the page
-// load to the first plot point (first_plot_s, at a job's first time) and to the end (seconds). Screenshots go to
-// <out dir> as <name>-<k>.png (the app) and <name>-3d-<k>.png. The chromium binary:
-// $CHROMIUM or /usr/bin/chromium.
+// load to the app booted (boot_s), the file open (open_s, its summary read), the first plot
+// point (first_plot_s, at a job's first time) and the end (seconds). Screenshots go to <out dir>
+// as <name>-<k>.png (the app) and <name>-3d-<k>.png. The chromium binary: $CHROMIUM or
+// /usr/bin/chromium.
 import { writeFileSync, readFileSync } from "node:fs";
 import { join } from "node:path";
 import { chromium } from "playwright-core";
@@ -170,7 +171,9 @@ try {
     load.boot = await until("the app to boot", () => page.evaluate(() => window.__boot?.stage !== "start" && window.__boot));
     if (load.boot.stage !== "rendered") throw new Error(`boot failed: ${load.boot.error}`);
     // the file is open once the data source sidebar shows its end time
+    load.boot_s = (Date.now() - t0) / 1000;
     await until("the data source to open", () => page.getByText("END TIME", { exact: false }).count());
+    load.open_s = (Date.now() - t0) / 1000;
     await until("the topic list", async () => (await page.locator("li").filter({ hasText: job.first_topic }).count()) > 0);
     // Every plot's series filled up: the CSV's point counts stop growing (block loading done).
     // The plots show the whole file, the same at any time: read at a job's first time only.
