@@ -41,8 +41,11 @@ def logged_run(tmp_path_factory):
 def test_run_writes_one_mcap_per_cycle_and_a_summary(logged_run):
     names = sorted(p.name for p in logged_run.iterdir())
     assert names == ["cycle-01.mcap", "cycle-01.state.npz", "cycle-02.mcap", "cycle-02.state.npz",
-                     "cycle-03.mcap", "cycle-03.state.npz", "run.json", "run.mcap", "summary.csv",
-                     "summary.json", "summary.png", "timings.json"]
+                     "cycle-03.mcap", "cycle-03.state.npz", "cycle-runner.foxglove-layout.json", "run.json",
+                     "run.mcap", "summary.csv", "summary.json", "summary.png", "timings.json"]
+    # the per-cycle layout with the camera on this run's curve: closed_curve's, the shipped one
+    shipped = json.loads((ROOT / "layouts" / "cycle-runner.foxglove-layout.json").read_text())
+    assert json.loads((logged_run / "cycle-runner.foxglove-layout.json").read_text()) == shipped
     summary = json.loads((logged_run / "summary.json").read_text())
     assert [c["cycle"] for c in summary["cycles"]] == [1, 2, 3]
     assert summary["learning"] == "stiffness+ilc"
@@ -60,9 +63,10 @@ def test_every_cycle_has_the_same_topics_and_counts_from_the_same_origin(logged_
     assert counts[0] == counts[1] == counts[2]
     c = counts[0]
     # 10 s at 1 ms: 10001 rows (the last is the end of the cycle) on the numeric topics;
-    # 3D topics at 50 Hz: every 20th row plus the last; the constant entities once.
+    # 3D topics at 50 Hz: every 20th row plus the last; the constant entities once; the traced
+    # path's history every 25 scene frames (0.5 s): frames 0, 25, ..., 500 = 21.
     assert set(c) == set(TOPICS)
-    per_rate = {"numeric": 10001, "scene": 501, "once": 1}
+    per_rate = {"numeric": 10001, "scene": 501, "once": 1, "blocks": 21}
     for topic in TOPIC_TABLE:
         if topic.rate in per_rate:
             assert c[topic.name] == per_rate[topic.rate], topic.name
@@ -112,13 +116,26 @@ def test_second_reader_reads_a_run_log(logged_run):
     assert res["json_errors"] == 0
 
 
-def test_two_link_comparison_prints_every_law(capsys):
-    code = main([str(TWO_LINK), "--law", "all", "--no-log"])
+def test_two_link_comparison_prints_every_law_and_writes_one_comparison_folder(capsys, tmp_path):
+    code = main([str(TWO_LINK), "--law", "all", "--out", str(tmp_path)])
     assert code == 0
     out = capsys.readouterr().out
-    table = out[out.index("comparison of laws"):].splitlines()[2:]
-    rows = {line.split()[0]: [float(x) for x in line.split()[1:]] for line in table}
+    table = out[out.index("comparison of laws"):out.index("comparison folder:")].splitlines()[2:]
+    rows = {line.split()[0]: [float(x) for x in line.split()[1:]] for line in table if line.strip()}
     assert sorted(rows) == sorted(LAW_NAMES)
+    # one folder: a run folder per law, the printed table as CSV (units in the column names) and
+    # the figure of every law's error against time
+    (folder,) = (tmp_path / "two_link").iterdir()
+    assert sorted(p.name for p in folder.iterdir()) == sorted([*LAW_NAMES, "comparison.csv", "comparison.png"])
+    for law in LAW_NAMES:
+        assert (folder / law / "summary.csv").is_file() and (folder / law / "cycle-01.mcap").is_file(), law
+    csv = [line.split(",") for line in (folder / "comparison.csv").read_text().splitlines()]
+    assert csv[0] == ["law", "RMS_e_rad", "max_e_rad", "t(|e|<1e-3)_s", "TV_tau_N_m", "sat_s",
+                      "RMS_e_t>5s_rad", "TV_tau_t>5s_N_m/s"]
+    assert [r[0] for r in csv[1:]] == list(rows)
+    for r in csv[1:]:
+        assert [float(x) for x in r[1:]] == pytest.approx(rows[r[0]], rel=1e-3), r
+    assert (folder / "comparison.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # Columns: RMS e, max e, t(|e|<1e-3), TV tau, sat, steady RMS e, steady TV tau/s.
     for law in ("smc", "stsmc", "fastsmc"):
         assert rows[law][2] < 3.0  # every sliding-mode law tracks within 3 s

@@ -7,9 +7,11 @@
 // problems, page errors, error snackbars, crashed panels, the topic list, each Plot panel's
 // data (its own "Download plot data as CSV": per series the point count, value and x range; at
 // a job's first time only),
-// the Log panel's text, and pixel statistics of the 3D panel's canvas. Screenshots go to
-// <out dir> as <name>-<k>.png (the app) and <name>-3d-<k>.png. The chromium binary:
-// $CHROMIUM or /usr/bin/chromium.
+// the Log panel's text, pixel statistics of the 3D panel's canvas, and the seconds from the page
+// load to the app booted (boot_s), the file open (open_s, its summary read), the first plot
+// point (first_plot_s, at a job's first time) and the end (seconds). Screenshots go to <out dir>
+// as <name>-<k>.png (the app) and <name>-3d-<k>.png. The chromium binary: $CHROMIUM or
+// /usr/bin/chromium.
 import { writeFileSync, readFileSync } from "node:fs";
 import { join } from "node:path";
 import { chromium } from "playwright-core";
@@ -84,7 +86,8 @@ async function pixelStats(page, png, targets) {
       if (df > 0) h = mx === r ? ((g_ - b) / df) % 6 : mx === g_ ? (b - r) / df + 2 : (r - g_) / df + 4;
       return [(h * 60 + 360) % 360, mx === 0 ? 0 : df / mx, mx];
     };
-    const out = Object.fromEntries(Object.entries(targets).map(([k, t]) => [k, { ...t, hue: hsv(...t.rgb)[0], count: 0, sx: 0, sy: 0 }]));
+    const out = Object.fromEntries(Object.entries(targets).map(([k, t]) => [k, { ...t, hue: hsv(...t.rgb)[0], count: 0, sx: 0, sy: 0,
+      mask: new Uint8Array(img.width * img.height) }]));
     let background = 0, counted = 0;
     const bg = [d[0], d[1], d[2]];
     for (let y = 0; y < img.height; y++) {
@@ -97,13 +100,32 @@ async function pixelStats(page, png, targets) {
         if (s < 0.45 || v < 0.25) continue;
         for (const o of Object.values(out)) {
           const dh = Math.min(Math.abs(h - o.hue), 360 - Math.abs(h - o.hue));
-          if (dh <= o.tol) { o.count++; o.sx += x; o.sy += y; }
+          if (dh <= o.tol) { o.count++; o.sx += x; o.sy += y; o.mask[y * img.width + x] = 1; }
+        }
+      }
+    }
+    // A target with away_from: its pixels with no pixel of that target within `radius` px (a
+    // square window), e.g. the traced path's pixels off the reference's band.
+    for (const o of Object.values(out)) {
+      if (!o.away_from) continue;
+      const other = out[o.away_from].mask, r = o.radius;
+      o.away = 0;
+      for (let y = 0; y < img.height; y++) {
+        for (let x = 0; x < img.width; x++) {
+          if (!o.mask[y * img.width + x]) continue;
+          let near = false;
+          for (let yy = Math.max(0, y - r); yy <= Math.min(img.height - 1, y + r) && !near; yy++) {
+            for (let xx = Math.max(0, x - r); xx <= Math.min(img.width - 1, x + r); xx++) {
+              if (other[yy * img.width + xx]) { near = true; break; }
+            }
+          }
+          if (!near) o.away++;
         }
       }
     }
     for (const o of Object.values(out)) {
       o.cx = o.count ? o.sx / o.count : null; o.cy = o.count ? o.sy / o.count : null;
-      delete o.sx; delete o.sy;
+      delete o.sx; delete o.sy; delete o.mask;
     }
     return { width: img.width, height: img.height, background_fraction: background / counted, colors: out };
   }, { b64: png.toString("base64"), targets });
@@ -113,7 +135,10 @@ const LINK_COLORS = {   // foxglove_scene.LINK_COLORS for link1..link4 (hue tole
   link1: { rgb: [0.25, 0.55, 0.95], tol: 8 }, link2: { rgb: [0.95, 0.55, 0.2], tol: 6 },
   link3: { rgb: [0.3, 0.8, 0.45], tol: 6 }, link4: { rgb: [0.85, 0.3, 0.75], tol: 10 },
   contact: { rgb: [0.1, 0.85, 0.95], tol: 6 },   // foxglove_scene.CONTACT_COLOR, the /scene/contact arrow
-  path: { rgb: [0.95, 0.15, 0.15], tol: 6 },      // logbook.PATH_COLOR, the traced path (/scene/path)
+  reference: { rgb: [0.2, 0.85, 0.3], tol: 5 },   // logbook.REFERENCE_COLOR, the reference band (/scene/reference)
+  // logbook.PATH_COLOR, the traced path (/scene/path, /scene/path_history); away: its pixels more
+  // than 4 px from the reference's band
+  path: { rgb: [0.95, 0.15, 0.15], tol: 6, away_from: "reference", radius: 4 },
   error: { rgb: [0.5, 0.1, 1.0], tol: 8 },        // logbook.ERROR_COLOR, the error x10 (/scene/error)
 };
 
@@ -137,12 +162,18 @@ try {
     page.on("pageerror", (e) => load.page_errors.push(String(e.stack || e).slice(0, 1000)));
     const url = `${base}/index.html?ds=remote-file&ds.url=${encodeURIComponent(base + "/log.mcap")}`
       + `&layoutId=cycle-runner&time=${encodeURIComponent(time)}`;
+    // the 3D panel's one-time "Open settings" hint would cover the scene in the screenshots:
+    // the user profile says it was shown
+    await page.addInitScript(() => localStorage.setItem("studio.profile-data",
+      JSON.stringify({ onboarding: { settingsTooltipShownForPanelTypes: ["3D"] } })));
     const t0 = Date.now();
     await page.goto(url, { timeout: 120000 });
     load.boot = await until("the app to boot", () => page.evaluate(() => window.__boot?.stage !== "start" && window.__boot));
     if (load.boot.stage !== "rendered") throw new Error(`boot failed: ${load.boot.error}`);
     // the file is open once the data source sidebar shows its end time
+    load.boot_s = (Date.now() - t0) / 1000;
     await until("the data source to open", () => page.getByText("END TIME", { exact: false }).count());
+    load.open_s = (Date.now() - t0) / 1000;
     await until("the topic list", async () => (await page.locator("li").filter({ hasText: job.first_topic }).count()) > 0);
     // Every plot's series filled up: the CSV's point counts stop growing (block loading done).
     // The plots show the whole file, the same at any time: read at a job's first time only.
@@ -152,6 +183,9 @@ try {
       for (const id of plotIds) now[id] = await plotData(page, layout.configById[id].foxglovePanelTitle);
       const total = (p) => Object.values(p).flatMap((s) => Object.values(s)).reduce((a, s) => a + s.count, 0);
       const done = total(now) > 0 && total(now) === total(plots);
+      // the first poll with a point in some plot: the time to the first plot line (to the 2 s
+      // polling and the CSV downloads' time)
+      if (total(now) > 0 && load.first_plot_s === undefined) load.first_plot_s = (Date.now() - t0) / 1000;
       if (process.env.RENDER_DEBUG) console.error(job.name, total(now), new Date().toISOString());
       plots = now;
       return done;
