@@ -33,11 +33,31 @@ HOLD = {2: (2e-2, 1e-1), 4: (2e-3, 1e-3)}
 TOOL = {2: [np.cos(0.5) + np.cos(1.0), np.sin(0.5) + np.sin(1.0), 0.0], 4: [0.15, 0.0, 0.12]}
 
 
+def _differences(stored, derived, path: str = "") -> list[str]:
+    """Where two WORKING_ARMS trees differ: keys, types and non-float values exactly, floats to
+    1e-12 relative (1e-15 absolute). The start poses come from the inverse kinematics, whose
+    last bits vary with the machine's numpy kernels (seen: 7e-16 relative on q0)."""
+    if isinstance(stored, dict) and isinstance(derived, dict):
+        if stored.keys() != derived.keys():
+            return [f"{path}: keys {sorted(stored)} != {sorted(derived)}"]
+        return [d for k in stored for d in _differences(stored[k], derived[k], f"{path}.{k}")]
+    if isinstance(stored, list) and isinstance(derived, list):
+        if len(stored) != len(derived):
+            return [f"{path}: {len(stored)} values != {len(derived)}"]
+        return [d for i, (a, b) in enumerate(zip(stored, derived)) for d in _differences(a, b, f"{path}[{i}]")]
+    if isinstance(stored, float) and isinstance(derived, float):
+        return [] if np.isclose(stored, derived, rtol=1e-12, atol=1e-15) else [f"{path}: {stored!r} != {derived!r}"]
+    return [] if (type(stored), stored) == (type(derived), derived) else [f"{path}: {stored!r} != {derived!r}"]
+
+
 def test_working_arms_are_what_the_scenarios_give():
+    derived: dict = {}
+    exec(working_arms_source(ROOT / "scenarios"), derived)   # the block as it would be regenerated
+    differences = _differences(WORKING_ARMS, derived["WORKING_ARMS"])
+    assert not differences, "regenerate with: python -m cycle_runner.fmu_parameters\n" + "\n".join(differences)
     text = (ROOT / "cycle_runner" / "variables.py").read_text()
     block = re.search(r"# BEGIN WORKING_ARMS\n(.*)\n# END WORKING_ARMS", text, re.S).group(1)
-    assert block == working_arms_source(ROOT / "scenarios"), \
-        "regenerate with: python -m cycle_runner.fmu_parameters"
+    assert block.startswith("WORKING_ARMS: dict[int, dict[str, dict[str, object]]] = {")
     assert WORKING_ARMS[4]["controller"]["lambda"] == 20.0 and WORKING_ARMS[4]["controller"]["eps"] == 450.0
     assert WORKING_ARMS[4]["plant"]["dh_a"] == [0.0, 0.15, 0.15, 0.05]
     assert WORKING_ARMS[2]["plant"]["q0"] == [0.5, 0.5] and WORKING_ARMS[2]["plant"]["rigid"] is True
