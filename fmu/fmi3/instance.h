@@ -1,5 +1,5 @@
 /* The FMI 3.0 co-simulation layer shared by every model: the same model hooks as the
- * FMI 2.0 layer (fmu/fmi2/instance.h), so one model.c builds either FMU.
+ * FMI 2.0 layer (fmu/common/model_hooks.h), so one model.c builds either FMU.
  *
  * The hooks are written against the FMI 2 status names (fmi2Status, fmi2OK, ...); here
  * they are fmi3Status, whose codes OK, Warning, Discard, Error, Fatal have the same
@@ -14,8 +14,6 @@
 #include <stdlib.h>
 
 #include "fmi3Functions.h"
-#include "variables.h"
-#include "model.h"
 
 typedef fmi3Status fmi2Status;
 #define fmi2OK fmi3OK
@@ -24,18 +22,14 @@ typedef fmi3Status fmi2Status;
 #define fmi2Error fmi3Error
 #define fmi2Fatal fmi3Fatal
 
-#define STRING_MAX 256
+/* The API's types, for the call bodies in fmu/common/ shared with the FMI 2.0 layer, and the
+ * first word of a serialized FMU state. */
+typedef fmi3ValueReference LayerValueReference;
+typedef fmi3Int32 LayerInteger;
+typedef fmi3Boolean LayerBoolean;
+#define FMU_STATE_MAGIC 0x43524633u /* "CRF3" */
 
-/* Arrays of size 0 are not C99; the counts are padded by one. */
-typedef struct {
-    int state;                              /* one of the ModelState bits */
-    double time;                            /* current communication point */
-    double r[N_REAL + 1];
-    int i[N_INTEGER + 1];
-    int b[N_BOOLEAN + 1];
-    char s[N_STRING + 1][STRING_MAX];
-    ModelData m;                            /* the model's own states */
-} InstanceData;
+#include "instance_data.h"
 
 typedef struct {
     InstanceData d;                         /* everything an FMU state holds */
@@ -58,34 +52,6 @@ typedef struct {
 static inline void *model_alloc(Instance *inst, size_t count, size_t size) { (void)inst; return calloc(count, size); }
 static inline void model_free(Instance *inst, void *p) { (void)inst; free(p); }
 
-enum {
-    STATE_INSTANTIATED = 1 << 0,
-    STATE_INITIALIZATION = 1 << 1,
-    STATE_STEP_COMPLETE = 1 << 2,           /* FMI 3: step mode */
-    STATE_TERMINATED = 1 << 3,
-    STATE_ERROR = 1 << 4,
-    STATE_FATAL = 1 << 5,
-    STATE_EVENT_MODE = 1 << 6,              /* Model Exchange */
-    STATE_CONTINUOUS_TIME = 1 << 7          /* Model Exchange */
-};
-
-#define R(vr) (inst->d.r[(vr)])
-#define I(vr) (inst->d.i[(vr)])
-#define B(vr) (inst->d.b[(vr)])
-
-void log_error(Instance *inst, const char *fmt, ...);
-void log_event(Instance *inst, const char *fmt, ...);
-
-/* ---- hooks every model implements (see fmu/fmi2/instance.h) ---- */
-fmi2Status model_initialize(Instance *inst);
-fmi2Status model_do_step(Instance *inst, double t, double h);
-int model_check_state(Instance *inst);
-
-#if N_STATES > 0
-/* A model with continuous states: Model Exchange (see fmu/fmi2/instance.h). */
-void model_get_states(const Instance *inst, double x[N_STATES]);
-void model_set_states(Instance *inst, const double x[N_STATES]);
-fmi2Status model_evaluate(Instance *inst, int outputs);
-#endif
+#include "model_hooks.h"
 
 #endif
