@@ -2,7 +2,7 @@
 
 An FMU is built per (kind, number of joints, FMI version): its modelDescription.xml
 and C variable tables are generated from cycle_runner.variables, its C sources (the
-FMI layer of its version, the checks both layers share from fmu/common/, fmu/arm/, the
+FMI layer of its version, the call bodies and checks both layers share from fmu/common/, fmu/arm/, the
 kind's model and the official FMI headers vendored in fmu/include/) are copied flat into
 ``sources/`` (so any importer can
 rebuild it: ``fmpy compile`` reads the FMI 2.0 SourceFiles and the FMI 3.0

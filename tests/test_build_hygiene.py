@@ -7,6 +7,7 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import shutil
+import subprocess
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -96,6 +97,44 @@ def test_sources_rebuild_with_fmpys_builder(version, tmp_path):
     assert np.ptp(runs[0]["q_link[1]"]) > 1e-3
     for name in ("q_link[1]", "q[2]"):
         assert np.allclose(runs[0][name], runs[1][name], rtol=1e-12, atol=0)
+
+
+def _listed_sources(unzipped: Path, version: str) -> tuple[list[str], list[str]]:
+    """The C files an importer compiles (FMI 2.0: the first SourceFiles; FMI 3.0:
+    buildDescription.xml) and the -D definitions it passes."""
+    if version == "2.0":
+        md = ET.parse(unzipped / "modelDescription.xml").getroot()
+        listing = next(el.find("SourceFiles") for el in md if el.find("SourceFiles") is not None)
+        return [f.get("name") for f in listing], []
+    bd = ET.parse(unzipped / "sources" / "buildDescription.xml").getroot()
+    return ([f.get("name") for f in bd.iter("SourceFile")],
+            [f"-D{d.get('name')}={d.get('value')}" for d in bd.iter("PreprocessorDefinition")])
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+@pytest.mark.parametrize("kind", fmus.KINDS)
+def test_every_fmu_compiles_from_its_own_listed_sources(kind, version, tmp_path):
+    """The shipped sources/ hold every file the build used (the call bodies in fmu/common/
+    included), the source list names every .c there, and those files alone, with only the
+    definitions listed (FMI 2.0 lists none: variables.h defines NDOF), compile warning-free
+    to a library exporting the version's API."""
+    built = build_fmu(kind, N, fmi_version=version)
+    unzipped = Path(extract(str(built.path), unzipdir=str(tmp_path / "fmu")))
+    shipped = {p.name for p in (unzipped / "sources").iterdir()}
+    assert {p.name for p in (FMU_ROOT / "common").iterdir() if p.suffix in (".c", ".h")} <= shipped
+    listed, defines = _listed_sources(unzipped, version)
+    assert sorted(listed) == sorted(n for n in shipped if n.endswith(".c"))
+    assert {"layer.c", "fmu_state.c", "model_exchange.c", "layer_checks.c"} <= set(listed)
+    library = tmp_path / "rebuilt.so"
+    src = unzipped / "sources"
+    cmd = [fmus.find_compiler(), *fmus.CFLAGS, "-fPIC", "-Werror", *defines,
+           "-I", str(src), *[str(src / f) for f in listed], "-o", str(library), "-lm"]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    lib = ctypes.CDLL(str(library))
+    api = (["fmi2Instantiate", "fmi2DoStep", "fmi2GetFMUstate", "fmi2SerializeFMUstate"] if version == "2.0"
+           else ["fmi3InstantiateCoSimulation", "fmi3DoStep", "fmi3GetFMUState", "fmi3SerializeFMUState"])
+    assert [name for name in api if not hasattr(lib, name)] == []
 
 
 def _outputs_structure(built) -> dict[str, set[str]]:
