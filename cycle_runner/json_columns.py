@@ -4,19 +4,24 @@ A shape is a template with ``%s`` slots and one value column per slot (float, in
 bool arrays of M messages). :func:`render` writes all M messages as one (M, L) uint8 array,
 every message the same length L, without a Python loop over messages:
 
-- a float is 15 characters, sign or space, 9 significant digits and a two-digit exponent
-  (`` 1.23456789e-03``, ``-4.50000000e+02``): the value to a relative 5e-9;
+- a float column with ``decimals`` d (see :class:`Columns`) is written in fixed point with d
+  decimals, its absolute resolution 10**-d in the value's unit, right-aligned with spaces to
+  the widest of its column (``"x": -0.0123``, ``"x":  1.2500``): the value to 0.5 * 10**-d;
+- a float column without decimals is 15 characters, sign or space, 9 significant digits and a
+  two-digit exponent (`` 1.23456789e-03``, ``-4.50000000e+02``): the value to a relative 5e-9;
 - an integer is right-aligned with spaces to the widest of its column (``"nsec":  1000000``);
 - a bool is `` true`` or ``false``.
 
 JSON allows whitespace before any value, so the padded text is plain JSON. The fixed width
 also lines a field up with itself in the previous message, which the chunk compressor turns
-into cheap repeat matches.
+into cheap repeat matches; a fixed resolution keeps the digits below it, which carry no
+meaning and do not compress, out of the file.
 
-A magnitude below 1e-99 is written as 0 (numerical noise such as a reference velocity of
-1e-100 rad/s; the absolute error is below 1e-99). Rows the fixed width cannot hold (a
-non-finite float, or |x| >= 1e100) are left to :func:`render_rows_text`: ``%.9g`` numbers, and the members whose value is not
-finite left out (JSON has no NaN; see :func:`drop_nulls`).
+In the 9-digit format a magnitude below 1e-99 is written as 0 (numerical noise such as a
+reference velocity of 1e-100 rad/s; the absolute error is below 1e-99). Rows the fixed width
+cannot hold (a non-finite float, |x| >= 1e100, or a fixed-point value of 15 digits or more)
+are left to :func:`render_rows_text`: the same number formats, and the members whose value
+is not finite left out (JSON has no NaN; see :func:`drop_nulls`).
 """
 from __future__ import annotations
 
@@ -27,6 +32,8 @@ from typing import Sequence
 import numpy as np
 
 FLOAT_WIDTH = 15
+MAX_DECIMALS = 12
+_FIXED_DIGITS = 15      # fixed-point values of more digits than this are left to render_rows_text
 TINY = 1e-99          # magnitudes below are written as 0
 _DIGITS = 9
 _SPACE, _MINUS, _PLUS, _DOT, _E, _ZERO = (ord(c) for c in " -+.e0")
@@ -39,17 +46,26 @@ class Columns:
     """M messages of one shape: ``template % (column values of message i)``.
 
     template: JSON text with one ``%s`` per column (and ``%%`` for a literal %);
-    columns: arrays of shape (M,), float, integer or bool, in slot order.
+    columns: arrays of shape (M,), float, integer or bool, in slot order;
+    decimals: per column, the fixed-point decimals of a float column (its resolution
+    10**-d), or None (9 significant digits; integer and bool columns); empty: all None.
     """
 
     template: str
     columns: Sequence[np.ndarray]
+    decimals: Sequence[int | None] = ()
 
     def __post_init__(self) -> None:
         self.parts = self.template.replace("%%", "\x00").split("%s")
         self.parts = [p.replace("\x00", "%") for p in self.parts]
         if len(self.parts) != len(self.columns) + 1:
             raise ValueError(f"template has {len(self.parts) - 1} slots for {len(self.columns)} columns")
+        self.decimals = tuple(self.decimals) or (None,) * len(self.columns)
+        if len(self.decimals) != len(self.columns):
+            raise ValueError(f"{len(self.decimals)} decimals for {len(self.columns)} columns")
+        for d, c in zip(self.decimals, self.columns):
+            if d is not None and not (0 <= d <= MAX_DECIMALS and _kind(c) == "f"):
+                raise ValueError(f"decimals {d}: only float columns take decimals, 0 to {MAX_DECIMALS}")
 
     @property
     def count(self) -> int:
@@ -115,6 +131,40 @@ def float_texts(x: np.ndarray) -> tuple[list[str], np.ndarray]:
     return [text[i:i + FLOAT_WIDTH] for i in range(0, len(text), FLOAT_WIDTH)], fits
 
 
+def _fixed_chars(x: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
+    """(M,) floats -> ((M, w) uint8 fixed-point text with d decimals, right-aligned to the
+    widest row, (M,) bool: the row fits). ``-0.000`` is written ``0.000``."""
+    x = np.asarray(x, np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        scaled = np.rint(x * 10.0 ** d)
+        fits = np.isfinite(scaled) & (np.abs(scaled) < 10.0 ** _FIXED_DIGITS)
+    m = np.where(fits, scaled, 0.0).astype(np.int64)
+    neg = m < 0
+    m = np.abs(m)
+    digits = max(d + 1, len(str(int(m.max()))) if len(m) else 1)
+    sign = 1 if neg.any() else 0
+    point = 1 if d else 0
+    w = sign + digits + point
+    out = np.full((len(m), w), _SPACE, np.uint8)
+    pow10 = 10 ** np.arange(digits - 1, -1, -1, dtype=np.int64)
+    dig = (m[:, None] // pow10) % 10
+    chars = (dig + _ZERO).astype(np.uint8)
+    # leading zeros -> spaces, but "0." before the decimals stays
+    lead = np.cumsum(dig, axis=1) == 0
+    lead[:, digits - d - 1:] = False
+    chars[lead] = _SPACE
+    int_part = digits - d
+    out[:, sign:sign + int_part] = chars[:, :int_part]
+    if d:
+        out[:, sign + int_part] = _DOT
+        out[:, sign + int_part + 1:] = chars[:, int_part:]
+    if sign:
+        first = lead.sum(axis=1)                   # the first digit's column among the digits
+        rows = np.flatnonzero(neg)
+        out[rows, first[rows]] = _MINUS            # just left of it (column `first` of out)
+    return out, fits
+
+
 def _int_chars(v: np.ndarray) -> np.ndarray:
     """(M,) non-negative integers -> (M, w) uint8, right-aligned with spaces."""
     v = v.astype(np.int64)
@@ -134,6 +184,39 @@ def _kind(col: np.ndarray) -> str:
     return "f" if col.dtype.kind == "f" else "b" if col.dtype.kind == "b" else "i"
 
 
+def _slots(cols: Columns, cache: dict) -> list[tuple[str, np.ndarray | None, np.ndarray | None]]:
+    """Per column: (kind, its ready text (M, w) or None for the 9-digit floats, rendered
+    together; fits or None). kind: "f" 9 digits, "d" fixed point, "i" integer, "b" bool.
+    Integer and fixed-point columns passed as the same array are formatted once per cache."""
+    out = []
+    for col, d in zip(cols.columns, cols.decimals):
+        k = _kind(col)
+        if k == "f" and d is not None:
+            out.append(("d",) + _cached(col, d, cache, lambda c: _fixed_chars(c, d)))
+        elif k == "i":
+            out.append(("i", _cached(col, None, cache, lambda c: (_int_chars(c), None))[0], None))
+        else:
+            out.append((k, None, None))
+    return out
+
+
+def _cached(col: np.ndarray, d, cache: dict, make):
+    key = (id(col), d)
+    got = cache.get(key)
+    if got is None or got[0] is not col:
+        got = cache[key] = (col, make(col))
+    return got[1]
+
+
+def _width(kind: str, text: np.ndarray | None) -> int:
+    return FLOAT_WIDTH if kind == "f" else 5 if kind == "b" else text.shape[1]
+
+
+def slot_widths(cols: Columns, cache: dict | None = None) -> tuple[int, ...]:
+    """The width of each value slot of ``cols``' messages (their layout)."""
+    return tuple(_width(k, t) for k, t, _ in _slots(cols, {} if cache is None else cache))
+
+
 def render(cols: Columns, out: np.ndarray | None = None, cache: dict | None = None,
            values_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """All M messages in fixed width: ((M, L) uint8, (M,) bool fits).
@@ -141,67 +224,55 @@ def render(cols: Columns, out: np.ndarray | None = None, cache: dict | None = No
     Row i is message i's JSON text where fits[i]; the other rows are for
     render_rows_text. out: an (M, L) uint8 array (a view into a larger block, say) to write
     into, L = the messages' length (:func:`message_length`); cache: a dict kept across calls
-    of one block, where integer columns passed as the same array (the time stamps of
-    several topics) are formatted once; values_only: ``out`` already holds these messages'
-    constant text (the same shape rendered before): write the values only.
+    of one block, where integer and fixed-point columns passed as the same array (the time
+    stamps of several topics) are formatted once; values_only: ``out`` already holds these
+    messages' constant text (the same shape and slot widths rendered before): write the
+    values only.
     """
     M = cols.count
     cache = {} if cache is None else cache
-    kinds = [_kind(c) for c in cols.columns]
-    ints = [_cached_int_chars(c, cache) if k == "i" else None for c, k in zip(cols.columns, kinds)]
-    floats = [c for c, k in zip(cols.columns, kinds) if k == "f"]
+    slots = _slots(cols, cache)
+    floats = [c for c, (k, _, _) in zip(cols.columns, slots) if k == "f"]
     fits = np.ones(M, dtype=bool)
     if floats:
         fchars, fits = _float_chars(np.column_stack(floats))
-    L = _length(cols, kinds, ints)
+    for k, _, f in slots:
+        if f is not None:
+            fits = fits & f
+    L = _length(cols, slots)
     if out is None:
         out = np.empty((M, L), np.uint8)
     elif out.shape != (M, L):
         raise ValueError(f"out has shape {out.shape}, the messages need {(M, L)}")
     # the constant text first, every row at once from one template row; then the values
     row = bytearray()
-    slots = []
-    for part, kind, ic in zip(cols.parts, kinds, ints):
+    starts = []
+    for part, (kind, text, _) in zip(cols.parts, slots):
         row += part.encode()
-        w = FLOAT_WIDTH if kind == "f" else 5 if kind == "b" else ic.shape[1]
-        slots.append(len(row))
-        row += b" " * w
+        starts.append(len(row))
+        row += b" " * _width(kind, text)
     row += cols.parts[-1].encode()
     if not values_only:
         out[:] = np.frombuffer(bytes(row), np.uint8)
     fi = 0
-    for pos, col, kind, ic in zip(slots, cols.columns, kinds, ints):
+    for pos, col, (kind, text, _) in zip(starts, cols.columns, slots):
         if kind == "f":
             out[:, pos:pos + FLOAT_WIDTH] = fchars[:, fi]
             fi += 1
         elif kind == "b":
             out[:, pos:pos + 5] = np.where(col.astype(bool)[:, None], _TRUE, _FALSE)
         else:
-            out[:, pos:pos + ic.shape[1]] = ic
+            out[:, pos:pos + text.shape[1]] = text
     return out, fits
 
 
-def _cached_int_chars(col: np.ndarray, cache: dict) -> np.ndarray:
-    got = cache.get(id(col))
-    if got is None or got[0] is not col:
-        got = (col, _int_chars(col))
-        cache[id(col)] = got
-    return got[1]
-
-
-def _length(cols: Columns, kinds: list[str], ints: list) -> int:
-    n = sum(len(p.encode()) for p in cols.parts)
-    for k, ic in zip(kinds, ints):
-        n += FLOAT_WIDTH if k == "f" else 5 if k == "b" else ic.shape[1]
-    return n
+def _length(cols: Columns, slots) -> int:
+    return sum(len(p.encode()) for p in cols.parts) + sum(_width(k, t) for k, t, _ in slots)
 
 
 def message_length(cols: Columns, cache: dict | None = None) -> int:
     """L, the length of every fixed-width message of ``cols``."""
-    cache = {} if cache is None else cache
-    kinds = [_kind(c) for c in cols.columns]
-    return _length(cols, kinds, [_cached_int_chars(c, cache) if k == "i" else None
-                                 for c, k in zip(cols.columns, kinds)])
+    return _length(cols, _slots(cols, {} if cache is None else cache))
 
 
 _NULL_FIELD = (re.compile(r',"[A-Za-z_][A-Za-z0-9_]*":null'), re.compile(r'"[A-Za-z_][A-Za-z0-9_]*":null,?'))
@@ -214,22 +285,29 @@ def drop_nulls(text: str) -> str:
     return _NULL_FIELD[1].sub("", _NULL_FIELD[0].sub("", text))
 
 
-def _text(v) -> str:
+def _text(v, d: int | None) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int):
         return "%d" % v
-    return "%.9g" % v if np.isfinite(v) else "null"
+    if not np.isfinite(v):
+        return "null"
+    if d is None:
+        return "%.9g" % v
+    text = "%.*f" % (d, v)
+    return text[1:] if text.startswith("-") and not text.strip("-0.") else text    # no "-0.00"
 
 
 def render_rows_text(cols: Columns, rows: Sequence[int]) -> list[bytes]:
-    """Messages ``rows`` one by one: ``%.9g`` numbers, non-finite members left out."""
+    """Messages ``rows`` one by one: ``%.9g`` numbers (``%.{d}f`` for the fixed-point
+    columns), non-finite members left out."""
     rows = list(rows)
     if not rows:
         return []
     lists = [np.asarray(c)[rows].tolist() for c in cols.columns]
-    tmpl = cols.template
-    return [drop_nulls(tmpl % tuple(_text(col[k]) for col in lists)).encode() for k in range(len(rows))]
+    tmpl, decs = cols.template, cols.decimals
+    return [drop_nulls(tmpl % tuple(_text(col[k], d) for col, d in zip(lists, decs))).encode()
+            for k in range(len(rows))]
 
 
 def render_all(cols: Columns) -> list[bytes]:

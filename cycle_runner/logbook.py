@@ -8,8 +8,9 @@ layout may use follow from it. Adding a topic is one encoder plus one table line
 After the cycle, :func:`write_cycle` encodes the cycle's finished record and writes it through
 a :class:`~cycle_runner.mcap_file.CycleLog` (the crash-safe file). The topics with a message
 every numeric row return :class:`ColumnMessages`: one JSON shape over numpy columns, which
-cycle_runner.json_columns renders for all rows at once as fixed-width text (9 significant
-digits) straight into one block of MCAP records, each block row the records of all those
+cycle_runner.json_columns renders for all rows at once as fixed-width text (fixed point at
+the log's resolution, DECIMALS: a stated number of decimals per unit) straight into one
+block of MCAP records, each block row the records of all those
 topics at that row; the few other messages (scene at 50 Hz, events) are JSON from string
 templates, spliced into the block at their log times. No Python work is done per numeric
 message::
@@ -50,7 +51,8 @@ import numpy as np
 
 from . import foxglove_scene as scene
 from .foxglove_scene import BASE_FRAME, CONTACT_COLOR, TOOL_FRAME
-from .json_columns import Columns, float_texts, message_length, render, render_all, render_rows_text
+from .json_columns import (Columns, float_texts, message_length, render, render_all, render_rows_text,
+                           slot_widths)
 from .mcap_file import (LIBRARY, LOGBOOK_VERSION, MESSAGE_HEADER_SIZE, SCHEMA_DIR, CycleLog, message_headers,
                         message_record, official_schema_bytes, read_messages, read_topic_counts,
                         remove_stale_parts, worker_pool)
@@ -63,16 +65,37 @@ __all__ = [
     "BASE_FRAME", "TOOL_FRAME", "CONTACT_COLOR", "SCHEMA_DIR", "SCENE_ROW_FIELDS",
 ]
 
-# Per-joint fields, in message order: (JSON key, CycleRecord attribute or derived name).
+# The log's resolution: every number of the numeric topics is written in fixed point with the
+# decimals of its unit here, i.e. rounded to 10**-d of the unit (README, "The cycle log's
+# topics"). Below these the float64 record's digits are integration and round-off noise to a
+# plot, and they cost the most bytes: at 1 kHz the last digits change every message and do
+# not compress. The joint and tool errors get ten times their angle's and position's
+# resolution in their magnified units (mrad, mm), since their plots span 0.3 mrad and 4 mm.
+DECIMALS: dict[str, int] = {
+    "rad": 6,        # 1 urad
+    "rad/s": 4,
+    "rad/s^2": 3,
+    "mrad": 4,       # 0.1 urad
+    "m": 6,          # 1 um
+    "mm": 3,         # 1 um
+    "N m": 3,        # 1 mN m
+    "N": 3,          # 1 mN
+    "J": 6,          # 1 uJ
+    "sigma": 7,      # the sliding variable, in the law's own unit (rad/s for FASTSMC)
+    "gain": 3,       # the FASTSMC adaptive gain L
+}
+
+# Per-joint fields, in message order: (JSON key, CycleRecord attribute or derived name, unit).
+# The joint error is logged once, in mrad (error_mrad = 1e3 (position - reference)).
 JOINT_FIELDS = (
-    ("position", "q"), ("velocity", "dq"), ("effort", "tau_applied"),
-    ("link_position", "q_link"), ("link_velocity", "dq_link"),
-    ("reference", "q_ref"), ("reference_velocity", "dq_ref"), ("reference_acceleration", "ddq_ref"),
-    ("error", "q-q_ref"), ("error_mrad", "1e3*(q-q_ref)"),
+    ("position", "q", "rad"), ("velocity", "dq", "rad/s"), ("effort", "tau_applied", "N m"),
+    ("link_position", "q_link", "rad"), ("link_velocity", "dq_link", "rad/s"),
+    ("reference", "q_ref", "rad"), ("reference_velocity", "dq_ref", "rad/s"),
+    ("reference_acceleration", "ddq_ref", "rad/s^2"), ("error_mrad", "1e3*(q-q_ref)", "mrad"),
 )
 CONTROLLER_FIELDS = (
-    ("sigma", "sigma"), ("adaptive_gain", "adaptive_gain"), ("fuzzy", "fuzzy"),
-    ("disturbance", "disturbance"), ("tau", "tau"),
+    ("sigma", "sigma", "sigma"), ("adaptive_gain", "adaptive_gain", "gain"), ("fuzzy", "fuzzy", "N m"),
+    ("disturbance", "disturbance", "N m"), ("tau", "tau", "N m"),
 )
 # A scene row is drawn only where all of these are finite.
 SCENE_ROW_FIELDS = ("q_link", "q_ref", "tool", "tool_ref", "F_contact")
@@ -111,34 +134,31 @@ def _joint_list(fields_: Sequence[str], extra: dict | None = None) -> dict:
 PROJECT_SCHEMAS: dict[str, dict] = {
     "cycle_runner.JointStates": _obj(
         "cycle_runner.JointStates",
-        "Joint states of the arm. position/velocity: motor side (encoders), rad, rad/s; "
-        "effort: applied (saturated) torque, N m; link_*: link side; reference*: the controller's "
-        "reference (motor side); error = position - reference, error_mrad the same in mrad. energy: plant total energy, J. "
+        "Joint states of the arm. position/velocity: motor side (encoders), rad, rad/s, to 1e-6 rad "
+        "and 1e-4 rad/s; effort: applied (saturated) torque, N m, to 1e-3; link_*: link side; "
+        "reference*: the controller's reference (motor side), reference_acceleration rad/s^2 to 1e-3; "
+        "error_mrad = 1e3 (position - reference), mrad, to 1e-4. energy: plant total energy, J, to 1e-6. "
         "A number is left out where the simulation produced NaN/inf.",
-        {"timestamp": _TIME, "energy": _NUM, "joints": _joint_list([k for k, _ in JOINT_FIELDS])}),
+        {"timestamp": _TIME, "energy": _NUM, "joints": _joint_list([k for k, *_ in JOINT_FIELDS])}),
     "cycle_runner.ToolError": _obj(
         "cycle_runner.ToolError",
-        "Tool position (true, with deflection) against the reference, base frame. error = actual - "
-        "reference; norm = |error|; in m and, for the *_mm fields, mm.",
+        "Tool position (true, with deflection) against the reference, base frame. actual: m, to 1e-6; "
+        "error_mm = actual - reference, mm, to 1e-3 (so the reference is actual - error_mm / 1e3); "
+        "norm_mm = |error_mm|.",
         {"timestamp": _TIME, "frame_id": {"type": "string"}, "actual": _vec("m"),
-         "reference": _vec("m"), "error": _vec("m"), "norm": _NUM, "error_mm": _vec("mm"),
-         "norm_mm": _NUM}),
+         "error_mm": _vec("mm"), "norm_mm": _NUM}),
     "cycle_runner.ContactForce": _obj(
         "cycle_runner.ContactForce",
-        "Human contact force on the arm, world (base) frame, N; norm = |force|.",
+        "A force on the arm (the human's push, or the controller's estimate of it), world (base) "
+        "frame, N, to 1e-3; norm = |force|.",
         {"timestamp": _TIME, "frame_id": {"type": "string"}, "force": _vec("N"), "norm": _NUM}),
-    "cycle_runner.Vector3": _obj(
-        "cycle_runner.Vector3",
-        "A 3-vector of the record, base frame, with its norm; the unit is the topic's (the record "
-        "field's, see docs). The schema of the topics made with vector_topic.",
-        {"timestamp": _TIME, "frame_id": {"type": "string"}, "vector": _vec("the record field's unit"),
-         "norm": _NUM}),
     "cycle_runner.Controller": _obj(
         "cycle_runner.Controller",
-        "Controller internals per joint: sliding variable sigma, adaptive_gain (the FASTSMC law's "
-        "adaptive gain L), fuzzy compensation P, disturbance estimate (N m), commanded torque tau "
-        "(N m), saturated: the plant applied the torque limit over this step.",
-        {"timestamp": _TIME, "joints": _joint_list([k for k, _ in CONTROLLER_FIELDS],
+        "Controller internals per joint: sliding variable sigma (to 1e-7), adaptive_gain (the FASTSMC "
+        "law's adaptive gain L, to 1e-3), fuzzy compensation P, disturbance estimate (N m), commanded "
+        "torque tau (N m), the torques to 1e-3 N m; saturated: the plant applied the torque limit over "
+        "this step.",
+        {"timestamp": _TIME, "joints": _joint_list([k for k, *_ in CONTROLLER_FIELDS],
                                                    {"saturated": {"type": "boolean"}})}),
 }
 
@@ -339,43 +359,54 @@ def _stamp_columns(c: CycleFrame, rows: np.ndarray) -> list[np.ndarray]:
 _STAMP = '"timestamp":{"sec":%s,"nsec":%s}'
 
 
+def _stamped(c: CycleFrame, rows: np.ndarray, tmpl: str, columns: list[np.ndarray],
+             units: list[str | None]) -> ColumnMessages:
+    """The ColumnMessages of one numeric topic: the time stamp columns, then ``columns``, each
+    float column at the resolution of its unit (DECIMALS; None for a bool column)."""
+    decimals = (None, None) + tuple(None if u is None else DECIMALS[u] for u in units)
+    return ColumnMessages(c.log_times[rows], Columns(tmpl, _stamp_columns(c, rows) + columns, decimals))
+
+
 def encode_joint_states(c: CycleFrame) -> ColumnMessages:
     rec, rows = c.rec, c.numeric_rows
-    joint = '{"name":"%s",' + ",".join('"%s":%%%%s' % k for k, _ in JOINT_FIELDS) + "}"
+    joint = '{"name":"%s",' + ",".join('"%s":%%%%s' % k for k, *_ in JOINT_FIELDS) + "}"
     tmpl = "{" + _STAMP + ',"energy":%s,"joints":[' + ",".join(joint % nm for nm in c.joint_names) + "]}"
-    cols = _stamp_columns(c, rows) + [rec.energy[rows]]
-    derived = {"q-q_ref": lambda: rec.q[rows] - rec.q_ref[rows],
-               "1e3*(q-q_ref)": lambda: 1e3 * (rec.q[rows] - rec.q_ref[rows])}
-    values = {attr: derived[attr]() if attr in derived else getattr(rec, attr)[rows] for _, attr in JOINT_FIELDS}
+    derived = {"1e3*(q-q_ref)": lambda: 1e3 * (rec.q[rows] - rec.q_ref[rows])}
+    values = {attr: derived[attr]() if attr in derived else getattr(rec, attr)[rows] for _, attr, _ in JOINT_FIELDS}
+    cols, units = [rec.energy[rows]], ["J"]
     for j in range(c.ndof):
-        cols.extend(values[attr][:, j] for _, attr in JOINT_FIELDS)
-    return ColumnMessages(c.log_times[rows], Columns(tmpl, cols))
+        cols.extend(values[attr][:, j] for _, attr, _ in JOINT_FIELDS)
+        units.extend(unit for *_, unit in JOINT_FIELDS)
+    return _stamped(c, rows, tmpl, cols, units)
 
 
 def encode_tool_error(c: CycleFrame) -> ColumnMessages:
+    """The true tool position and its error against the reference in mm (the reference itself
+    is actual - error: at 1 kHz here, at the scene rate on /tool/reference)."""
     rec, rows = c.rec, c.numeric_rows
     act = rec.tool[rows]
-    ref = rec.tool_ref[rows]
-    err = act - ref
-    nrm = np.linalg.norm(err, axis=1)
-    tmpl = ("{" + _STAMP + ',"frame_id":"base","actual":' + _XYZ + ',"reference":' + _XYZ + ',"error":'
-            + _XYZ + ',"norm":%s,"error_mm":' + _XYZ + ',"norm_mm":%s}')
-    cols = (_stamp_columns(c, rows) + list(act.T) + list(ref.T) + list(err.T) + [nrm]
-            + list((err * 1e3).T) + [nrm * 1e3])
-    return ColumnMessages(c.log_times[rows], Columns(tmpl, cols))
+    err_mm = 1e3 * (act - rec.tool_ref[rows])
+    tmpl = "{" + _STAMP + ',"frame_id":"base","actual":' + _XYZ + ',"error_mm":' + _XYZ + ',"norm_mm":%s}'
+    cols = list(act.T) + list(err_mm.T) + [np.linalg.norm(err_mm, axis=1)]
+    return _stamped(c, rows, tmpl, cols, ["m"] * 3 + ["mm"] * 4)
 
 
 def force_encoder(attr: str) -> Callable[[CycleFrame], ColumnMessages]:
     """The encoder of a force topic of record field ``attr`` (rows, 3) N, base frame:
     ``{"timestamp", "frame_id": "base", "force": {x, y, z}, "norm"}`` every numeric row
-    (schema cycle_runner.ContactForce)."""
+    (schema cycle_runner.ContactForce). With it a force topic is one TOPIC_TABLE line::
+
+        Topic("/contact/force_estimate", "cycle_runner.ContactForce", force_encoder("F_hat"), ("t", "F_hat"), "numeric")
+    """
     tmpl = "{" + _STAMP + ',"frame_id":"base","force":' + _XYZ + ',"norm":%s}'
 
     def encode(c: CycleFrame) -> ColumnMessages:
         rows = c.numeric_rows
-        force = getattr(c.rec, attr)[rows]
-        cols = _stamp_columns(c, rows) + list(force.T) + [np.linalg.norm(force, axis=1)]
-        return ColumnMessages(c.log_times[rows], Columns(tmpl, cols))
+        force = np.asarray(getattr(c.rec, attr), np.float64)[rows]
+        if force.ndim != 2 or force.shape[1] != 3:
+            raise ValueError(f"record field {attr} has shape {force.shape[1:]} a row, a force topic needs (3,)")
+        return _stamped(c, rows, tmpl, list(force.T) + [np.linalg.norm(force, axis=1)], ["N"] * 4)
+    encode.__name__ = f"encode_{attr}"
     return encode
 
 
@@ -384,38 +415,20 @@ encode_contact_force = force_encoder("F_contact")
 encode_push_estimate = force_encoder("F_hat")
 
 
-def vector_encoder(attr: str) -> Callable[[CycleFrame], ColumnMessages]:
-    """The encoder of a numeric topic of record field ``attr`` (rows, 3), base frame:
-    ``{"timestamp", "frame_id": "base", "vector": {x, y, z}, "norm"}`` every numeric row
-    (schema cycle_runner.Vector3). With it a new 3-vector topic is one TOPIC_TABLE line::
-
-        Topic("/contact/force_estimate", "cycle_runner.Vector3", vector_encoder("F_hat"), ("t", "F_hat"), "numeric")
-    """
-    tmpl = "{" + _STAMP + ',"frame_id":"base","vector":' + _XYZ + ',"norm":%s}'
-
-    def encode(c: CycleFrame) -> ColumnMessages:
-        rows = c.numeric_rows
-        v = np.asarray(getattr(c.rec, attr), np.float64)[rows]
-        if v.ndim != 2 or v.shape[1] != 3:
-            raise ValueError(f"record field {attr} has shape {v.shape[1:]} a row, a vector topic needs (3,)")
-        return ColumnMessages(c.log_times[rows], Columns(tmpl, _stamp_columns(c, rows) + list(v.T)
-                                                         + [np.linalg.norm(v, axis=1)]))
-    encode.__name__ = f"encode_{attr}"
-    return encode
-
-
 def encode_controller(c: CycleFrame) -> ColumnMessages:
     rec, rows = c.rec, c.numeric_rows
-    joint = ('{"name":"%s",' + ",".join('"%s":%%%%s' % k for k, _ in CONTROLLER_FIELDS)
+    joint = ('{"name":"%s",' + ",".join('"%s":%%%%s' % k for k, *_ in CONTROLLER_FIELDS)
              + ',"saturated":%%s}')
     tmpl = "{" + _STAMP + ',"joints":[' + ",".join(joint % nm for nm in c.joint_names) + "]}"
-    cols = _stamp_columns(c, rows)
-    values = [getattr(rec, attr)[rows] for _, attr in CONTROLLER_FIELDS]
+    values = [getattr(rec, attr)[rows] for _, attr, _ in CONTROLLER_FIELDS]
     sat = rec.saturated[rows]
+    cols, units = [], []
     for j in range(c.ndof):
         cols.extend(v[:, j] for v in values)
+        units.extend(unit for *_, unit in CONTROLLER_FIELDS)
         cols.append(sat[:, j])
-    return ColumnMessages(c.log_times[rows], Columns(tmpl, cols))
+        units.append(None)
+    return _stamped(c, rows, tmpl, cols, units)
 
 
 def encode_tf(c: CycleFrame) -> Messages:
@@ -813,7 +826,8 @@ def cycle_records(c: CycleFrame, channel_ids: Mapping[str, int]):
         # the last block is kept: its headers, time stamps and constant text stay, and only
         # the values are written again.
         key = (tuple(cm.columns.template for *_, cm in column_topics),
-               tuple(cid for _, _, cid, _ in column_topics), tuple(widths))
+               tuple(cid for _, _, cid, _ in column_topics),
+               tuple(slot_widths(cm.columns, cache) for *_, cm in column_topics))
         kept = _BLOCKS.get(key)
         same = kept is not None and np.array_equal(kept[0], times)
         block = kept[1] if same else np.empty((len(times), sum(widths)), np.uint8)

@@ -18,8 +18,8 @@ import pytest
 from jsonschema.validators import validator_for
 
 from cycle_runner.logbook import (
-    RATES, SCENE_ROW_FIELDS, TOPIC_TABLE, TOPICS, CycleLog, encode_cycle, read_messages,
-    read_topic_counts, remove_stale_parts, schema_bytes, write_cycle,
+    CONTROLLER_FIELDS, DECIMALS, JOINT_FIELDS, RATES, SCENE_ROW_FIELDS, TOPIC_TABLE, TOPICS, CycleLog,
+    encode_cycle, read_messages, read_topic_counts, remove_stale_parts, schema_bytes, write_cycle,
 )
 from cycle_runner.record import SIGNALS, CycleRecord
 from cycle_runner.robot import ArmModel
@@ -421,9 +421,9 @@ def test_non_finite_values_become_null(tmp_path, arm):
         raw = [(c.topic, json.loads(m.data, parse_constant=strict)) for _, c, m in make_reader(f).iter_messages()]
     js = [d for t, d in raw if t == "/joint_states"]
     # left out (Foxglove 1.48 cannot read a nullable number type), the rest of the joint kept
-    assert "position" not in js[10]["joints"][2] and "error" not in js[10]["joints"][2]
-    assert js[10]["joints"][2]["velocity"] == pytest.approx(rec.dq[10, 2], rel=1e-8)
-    assert js[10]["joints"][1]["position"] == pytest.approx(rec.q[10, 1], rel=1e-8)
+    assert "position" not in js[10]["joints"][2] and "error_mrad" not in js[10]["joints"][2]
+    assert js[10]["joints"][2]["velocity"] == round(rec.dq[10, 2], DECIMALS["rad/s"])
+    assert js[10]["joints"][1]["position"] == round(rec.q[10, 1], DECIMALS["rad"])
     assert all("position" in j for j in js[9]["joints"])
     with open(path, "rb") as f:
         schema = {s.name: json.loads(s.data) for s in make_reader(f).get_summary().schemas.values()}
@@ -684,7 +684,7 @@ def test_second_cycle_reuses_the_block_and_writes_the_same_messages(tmp_path, ar
     b, c = list(read_messages(tmp_path / "b.mcap")), list(read_messages(tmp_path / "c.mcap"))
     assert b == c and sum(1 for m in b if m[0] == "/joint_states") == 300
     ctl = [m[3] for m in b if m[0] == "/controller"]
-    assert ctl[10]["joints"][2]["adaptive_gain"] == pytest.approx(second.adaptive_gain[10, 2], rel=1e-8)
+    assert ctl[10]["joints"][2]["adaptive_gain"] == round(second.adaptive_gain[10, 2], DECIMALS["gain"])
     assert ctl[110]["joints"][1]["saturated"] is False       # saturated in the first record
 
 
@@ -704,11 +704,11 @@ def test_many_chunks_read_alike_by_both_readers(tmp_path, arm):
     assert res["json_errors"] == 0
 
 
-def test_a_vector_topic_is_one_table_line(tmp_path, arm, monkeypatch):
-    """A 3-vector record field logged by one Topic line (vector_encoder): every numeric row,
+def test_a_force_topic_is_one_table_line(tmp_path, arm, monkeypatch):
+    """A 3-vector force field logged by one Topic line (force_encoder): every numeric row,
     its norm, the project schema validating it, read back by both readers."""
     from cycle_runner import logbook
-    line = logbook.Topic("/contact/force_again", "cycle_runner.Vector3", logbook.vector_encoder("F_contact"),
+    line = logbook.Topic("/contact/force_again", "cycle_runner.ContactForce", logbook.force_encoder("F_contact"),
                          ("t", "F_contact"), "numeric")
     monkeypatch.setattr(logbook, "TOPIC_TABLE", logbook.TOPIC_TABLE + (line,))
     rec = make_record(arm)
@@ -716,12 +716,87 @@ def test_a_vector_topic_is_one_table_line(tmp_path, arm, monkeypatch):
     with CycleLog(path) as log:
         write_cycle(log, rec, arm, 1, ORIGIN, **OPTS)
     msgs = [m for m in read_messages(path, ["/contact/force_again"])]
-    assert len(msgs) == 300 and msgs[0][1] == "cycle_runner.Vector3"
-    schema = json.loads(schema_bytes("cycle_runner.Vector3"))
+    assert len(msgs) == 300 and msgs[0][1] == "cycle_runner.ContactForce"
+    schema = json.loads(schema_bytes("cycle_runner.ContactForce"))
     validator = validator_for(schema)(schema)
     for k in (0, 160, 299):
         d = msgs[k][3]
         assert list(validator.iter_errors(d)) == []
-        assert [d["vector"][a] for a in "xyz"] == pytest.approx(rec.F_contact[k].tolist(), rel=1e-8)
-        assert d["norm"] == pytest.approx(float(np.linalg.norm(rec.F_contact[k])), rel=1e-8)
+        assert [d["force"][a] for a in "xyz"] == rec.F_contact[k].tolist()      # whole newtons here
+        assert d["norm"] == round(float(np.linalg.norm(rec.F_contact[k])), DECIMALS["N"])
     assert node_counts(path)["indexed"]["/contact/force_again"] == 300
+    with pytest.raises(ValueError, match="record field q has shape"):
+        logbook.force_encoder("q")(logbook.cycle_frame(rec, arm, 1, ORIGIN, **OPTS))
+
+
+def _expected_numbers(rec, rows):
+    """Per numeric topic, (message path -> (record values at rows, unit)): what the log holds."""
+    e = rec.q[rows] - rec.q_ref[rows]
+    joint = {"error_mrad": 1e3 * e}
+    out = {"/joint_states": {"energy": (rec.energy[rows], "J")}, "/controller": {}}
+    for j in range(rec.ndof):
+        for key, attr, unit in JOINT_FIELDS:
+            out["/joint_states"][f"joints.{j}.{key}"] = ((joint[key] if key in joint else getattr(rec, attr)[rows])[:, j], unit)
+        for key, attr, unit in CONTROLLER_FIELDS:
+            out["/controller"][f"joints.{j}.{key}"] = (getattr(rec, attr)[rows][:, j], unit)
+    err_mm = 1e3 * (rec.tool[rows] - rec.tool_ref[rows])
+    out["/tool/error"] = {"norm_mm": (np.linalg.norm(err_mm, axis=1), "mm")}
+    for i, a in enumerate("xyz"):
+        out["/tool/error"][f"actual.{a}"] = (rec.tool[rows][:, i], "m")
+        out["/tool/error"][f"error_mm.{a}"] = (err_mm[:, i], "mm")
+    for topic, attr in (("/contact/force", "F_contact"), ("/contact/force_estimate", "F_hat")):
+        f = getattr(rec, attr)[rows]
+        out[topic] = {"norm": (np.linalg.norm(f, axis=1), "N")}
+        out[topic].update({f"force.{a}": (f[:, i], "N") for i, a in enumerate("xyz")})
+    return out
+
+
+def _get(msg, path):
+    for k in path.split("."):
+        msg = msg[int(k)] if isinstance(msg, list) else msg[k]
+    return msg
+
+
+def test_numbers_are_the_record_at_the_stated_resolution(logged, arm):
+    """Every number of the numeric topics is its record value rounded to the log's resolution
+    (DECIMALS of its unit): within half a unit of the last decimal, and no more decimals written."""
+    _, rec, _, msgs = logged
+    rec.F_hat[:] = 0.0        # the fixture's record has no estimate: its zeros
+    by_topic = {}
+    for topic, _, _, data in msgs:
+        by_topic.setdefault(topic, []).append(data)
+    expected = _expected_numbers(rec, np.arange(rec.rows))
+    assert set(expected) == {t.name for t in TOPIC_TABLE if t.rate == "numeric"}
+    checked = 0
+    for topic, fields in expected.items():
+        got = by_topic[topic]
+        assert len(got) == rec.rows
+        for path, (values, unit) in fields.items():
+            d = DECIMALS[unit]
+            logged_values = np.array([_get(m, path) for m in got])
+            assert np.abs(logged_values - values).max() <= 0.5 * 10.0 ** -d * (1 + 1e-6) + 1e-12, (topic, path)
+            assert np.array_equal(np.round(logged_values, d), logged_values), (topic, path)
+            checked += len(got)
+    # every number of the numeric messages is one of those (none unchecked, no duplicate unit)
+    def count(m):
+        return sum(count(v) for v in m.values()) if isinstance(m, dict) else (
+            sum(count(v) for v in m) if isinstance(m, list) else int(isinstance(m, float) or type(m) is int))
+    numbers = sum(count({k: v for k, v in m.items() if k != "timestamp"}) for t in expected for m in by_topic[t])
+    assert checked == numbers == rec.rows * (1 + 4 * 9 + 4 * 5 + 7 + 4 + 4)
+
+
+def test_fixed_point_columns_write_their_decimals():
+    from cycle_runner.json_columns import Columns, render, render_all
+    x = np.array([0.0, -0.0, 1.5, -1.5, -4e-5, -6e-5, 123.456789, -99.99999, 0.25, np.nan, 1e20])
+    cols = Columns('{"v":%s}', [x], (4,))
+    fixed, fits = render(cols)
+    assert fits.tolist() == [True] * 9 + [False, False]
+    assert [bytes(r).decode() for r in fixed[:9]] == [
+        '{"v":   0.0000}', '{"v":   0.0000}', '{"v":   1.5000}', '{"v":  -1.5000}', '{"v":   0.0000}',
+        '{"v":  -0.0001}', '{"v": 123.4568}', '{"v":-100.0000}', '{"v":   0.2500}']
+    out = render_all(cols)
+    assert out[9] == b"{}" and json.loads(out[10]) == {"v": 1e20}
+    assert render_all(Columns("[%s,%s]", [np.array([2.0, -3.0]), np.array([-1e-9, 7.0])], (0, 2))) == [
+        b"[ 2,0.00]", b"[-3,7.00]"]      # a sign column only where a value is negative
+    with pytest.raises(ValueError, match="only float columns take decimals"):
+        Columns("[%s]", [np.arange(3)], (2,))

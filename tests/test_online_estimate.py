@@ -211,7 +211,7 @@ def test_the_in_cycle_methods_set_the_controllers_compensation():
 def test_f_hat_is_logged_beside_the_push(tmp_path):
     from test_logbook import make_arm, make_record, stub_link_transforms
 
-    from cycle_runner.logbook import read_messages, write_cycle_file
+    from cycle_runner.logbook import DECIMALS, read_messages, write_cycle_file
     arm = make_arm()
     rec = make_record(arm)
     rec.F_hat[:] = np.linspace(0.0, 1.0, rec.rows)[:, None] * [-6.0, -8.0, 0.0]
@@ -220,7 +220,7 @@ def test_f_hat_is_logged_beside_the_push(tmp_path):
     got = [m for topic, schema, _, m in read_messages(path, ["/contact/force_estimate"])]
     assert len(got) == rec.rows
     assert got[-1]["force"] == {"x": -6.0, "y": -8.0, "z": 0.0} and got[-1]["norm"] == 10.0
-    assert got[150]["force"]["x"] == pytest.approx(rec.F_hat[150, 0], rel=1e-8)
+    assert got[150]["force"]["x"] == round(rec.F_hat[150, 0], DECIMALS["N"])      # the log's resolution
 
 
 def test_the_summary_shows_f_hat_and_the_sensor_a_method_needs(capsys):
