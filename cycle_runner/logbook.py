@@ -81,8 +81,8 @@ DECIMALS: dict[str, int] = {
     "N m": 3,        # 1 mN m
     "N": 3,          # 1 mN
     "J": 6,          # 1 uJ
-    "sigma": 7,      # the sliding variable, in the law's own unit (rad/s for FASTSMC)
-    "gain": 3,       # the FASTSMC adaptive gain L
+    "sigma": 6,      # the sliding variable, in the law's own unit (rad/s for FASTSMC)
+    "gain": 2,       # the FASTSMC adaptive gain L (some hundreds)
 }
 
 # Per-joint fields, in message order: (JSON key, CycleRecord attribute or derived name, unit).
@@ -154,8 +154,8 @@ PROJECT_SCHEMAS: dict[str, dict] = {
         {"timestamp": _TIME, "frame_id": {"type": "string"}, "force": _vec("N"), "norm": _NUM}),
     "cycle_runner.Controller": _obj(
         "cycle_runner.Controller",
-        "Controller internals per joint: sliding variable sigma (to 1e-7), adaptive_gain (the FASTSMC "
-        "law's adaptive gain L, to 1e-3), fuzzy compensation P, disturbance estimate (N m), commanded "
+        "Controller internals per joint: sliding variable sigma (to 1e-6), adaptive_gain (the FASTSMC "
+        "law's adaptive gain L, to 1e-2), fuzzy compensation P, disturbance estimate (N m), commanded "
         "torque tau (N m), the torques to 1e-3 N m; saturated: the plant applied the torque limit over "
         "this step.",
         {"timestamp": _TIME, "joints": _joint_list([k for k, *_ in CONTROLLER_FIELDS],

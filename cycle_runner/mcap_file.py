@@ -11,9 +11,11 @@ The writer (:class:`McapWriter`) is this module's own, so that a whole cycle's m
 as one block of records built with numpy (:meth:`CycleLog.write_records`, see
 :func:`message_headers`) instead of one Python call per message; single messages
 (:meth:`CycleLog.write`) are buffered into chunks alike. The file is standard MCAP: chunks
-(zstd by default) each followed by its message indexes, then a summary (schemas, channels,
-statistics, chunk, attachment and metadata indexes, summary offsets) and the footer; it is
-read back with the mcap library (and, in the tests, with TypeScript @mcap/core).
+(zstd by default) each followed by its message indexes, the schema and channel records at
+the head of the first chunk after their registration (compressed with it), then a summary
+(schemas, channels, statistics, chunk, attachment and metadata indexes, summary offsets) and
+the footer; it is read back with the mcap library (and, in the tests, with TypeScript
+@mcap/core).
 """
 from __future__ import annotations
 
@@ -168,6 +170,10 @@ class McapWriter:
         self._pending: list[bytes] = []        # single messages not yet in a chunk
         self._pending_meta: list[tuple[int, int, int]] = []    # (offset, channel, log time)
         self._pending_size = 0
+        # Schema and channel records not yet written: they go first into the next chunk,
+        # compressed (the official SceneUpdate schema alone is 35 kB of text); the summary
+        # repeats them for the indexed readers.
+        self._head: list[bytes] = []
 
     def _write(self, data) -> None:
         self._f.write(data)
@@ -182,7 +188,7 @@ class McapWriter:
         rec = _record(_OP_SCHEMA, struct.pack("<H", sid) + _s(name) + _s(encoding)
                       + struct.pack("<I", len(data)) + data)
         self._schemas.append(rec)
-        self._write(rec)
+        self._head.append(rec)
         return sid
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
@@ -190,7 +196,7 @@ class McapWriter:
         rec = _record(_OP_CHANNEL, struct.pack("<HH", cid, schema_id) + _s(topic) + _s(message_encoding)
                       + _map({}))
         self._channels.append(rec)
-        self._write(rec)
+        self._head.append(rec)
         return cid
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
@@ -243,6 +249,11 @@ class McapWriter:
             start = int(offsets[a])
             stop = int(offsets[b]) if b < len(offsets) else total
             pieces.append((mv[start:stop], offsets[a:b] - start, channels[a:b], log_times[a:b]))
+        if self._head and pieces:
+            head = b"".join(self._head)
+            self._head = []
+            data, offs, chans, lts = pieces[0]
+            pieces[0] = (memoryview(head + bytes(data)), offs + len(head), chans, lts)
         # The chunks are compressed on both cores (zstd and lz4 release the GIL), written in order.
         if self.compression == "none":
             packed = [p[0] for p in pieces]
@@ -288,6 +299,9 @@ class McapWriter:
     def finish(self) -> None:
         """Flush the last chunk, write the data end, the summary and the footer."""
         self._flush_pending()
+        for rec in self._head:            # registered, but no message came after them
+            self._write(rec)
+        self._head = []
         self._write(_record(_OP_DATA_END, struct.pack("<I", 0)))
         summary_start = self._pos
         counts = b"".join(struct.pack("<HQ", c, n) for c, n in sorted(self._channel_counts.items()))
