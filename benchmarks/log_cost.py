@@ -7,30 +7,40 @@ Runs one cycle of the scenario without logs, then, on its record, prints in one 
 - per topic: messages, microseconds per message to encode (JSON text, or fixed-width
   columns for the numeric topics), bytes per message before compression and after zstd
   (each topic's records compressed on their own, so the shares add up roughly);
-- the whole cycle file: wall time of write_cycle_file by part, bytes on disk, the memory it
-  allocates at its peak (tracemalloc) and the record's own size;
+- the whole cycle file: wall time of write_cycle_file by part, bytes on disk by kind of record
+  (chunks, message indexes, the rest), the memory it allocates at its peak (tracemalloc) and
+  the record's own size;
 - compression by measurement: zstd levels, lz4 and none, chunk sizes 1, 4 and 16 MiB (time
   and bytes of the same cycle's records);
-- the numeric topics' bytes in other encodings: JSON at fewer significant digits, packed
+- the numeric topics' bytes in other encodings: JSON with a decimal less or more for every
+  unit than the log's resolution (logbook.DECIMALS), at 9 significant digits, and packed
   binary float64 and float32 (a lower bound for protobuf or flatbuffer messages);
 - if the `foxglove-sdk` package is installed, its Rust MCAP writer on the same message bytes
   (us per message through Channel.log), for comparison with this project's block writer.
 
-Measured on the default cycle (10001 rows, 42 514 messages), one run on a shared 2-core machine
-under a load average of 13 (figures several times a quiet machine's, their ratios alike):
-write_cycle_file 1683 ms (encode 1128, compress and write 507); the same messages through
-foxglove-sdk 0.30.3's Rust writer 1933 ms for the writing alone (45 us a message through
-Channel.log), so it is not adopted; 5.15 MB a cycle, 58 MB allocated at the peak; zstd level 1
-5.02 MB at any chunk size (1 MiB kept: a player decompresses one small chunk to seek), level 3
-5.85-6.07 MB and slower, lz4 10.0 MB, none 28.6 MB. The numeric topics alone: JSON at 9
-significant digits 3.94 MB (5.25 B a number), 7 digits 3.40, 6 digits 3.00, 5 digits 2.49;
-packed float64 5.17 MB, float32 2.51 MB (in 2-19 ms instead of ~1.2 s): even binary float32,
-or JSON at 5 digits, leaves the numeric topics alone above 2 MB a cycle at 1 kHz, so the log
-keeps JSON (the format both readers and the render check decode) at 9 digits.
+Measured on the default cycle (10001 rows, 52 515 messages), one run on a shared 2-core machine
+under a load average of 15-17 (times several times a quiet machine's; bytes do not depend on
+the load): 3.05 MB a cycle on disk (5.79 MB at 9 significant digits with the duplicate units):
+chunks 2.14 MB, message indexes 0.84 MB (16 bytes a message, uncompressed: the MCAP index
+Foxglove's indexed reader needs), the rest 0.07 MB (the summary's copy of the schemas, most of
+it). Per message (zstd): /joint_states 92 B, /controller 57 B, /tool/error 18 B,
+/contact/force_estimate 17 B, /contact/force 8.5 B (about what a message's header and time
+stamp cost). write_cycle_file 2013 ms (encode 1540, compress and write 430), 49 MB allocated at
+the peak; zstd level 1 2.98 MB of chunks and index at any chunk size (1 MiB kept: a player
+decompresses one small chunk to seek), level 3 3.28-3.33 MB and slower, lz4 5.7 MB, none 23.4
+MB. The numeric topics alone: 1.57 MB at the log's resolution (2.19 B a number), 0.73 MB a
+decimal less, 2.36 MB a decimal more, 4.05 MB at 9 significant digits; packed float64 5.11 MB,
+float32 2.47 MB. Written whole, a decimal less for every unit makes 2.29 MB a cycle, two less
+1.84 MB; with every value 0 the five 1 kHz topics still take 0.35 MB of chunk (record headers,
+time stamps, text), so with the message indexes, the 3D topics and the summary a cycle's floor
+at 1 kHz is about 1.5 MB before any number. foxglove-sdk 0.30.3's Rust writer,
+measured before on the same messages, took 45 us a message through Channel.log (this writer:
+about 8 us to compress and write), so it is not adopted.
 """
 from __future__ import annotations
 
 import argparse
+import struct
 import tempfile
 import time
 import tracemalloc
@@ -84,19 +94,36 @@ def per_topic(rec, arm, rate) -> None:
 def whole_file(rec, arm, rate, tmp: Path) -> None:
     path = tmp / "cycle-01.mcap"
     lb.write_cycle_file(path, rec, arm, 1, ORIGIN, scene_rate_hz=rate)         # warm
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     stats = lb.write_cycle_file(path, rec, arm, 1, ORIGIN, scene_rate_hz=rate)
-    total = time.perf_counter() - t0
+    total, cpu = time.perf_counter() - t0, time.process_time() - c0
     tracemalloc.start()
     lb.write_cycle_file(path, rec, arm, 1, ORIGIN, scene_rate_hz=rate)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     record_bytes = sum(getattr(rec, f).nbytes for f in lb.CycleRecord.signal_names())
     print(f"cycle file: {stats.messages} messages in {1e3 * total:.0f} ms (encode {1e3 * stats.encode_s:.0f}, "
-          f"compress and write {1e3 * stats.write_s:.0f}), {1e6 * total / stats.messages:.2f} us a message")
-    print(f"bytes per cycle: {path.stat().st_size / 1e6:.2f} MB on disk")
+          f"compress and write {1e3 * stats.write_s:.0f}), {1e6 * total / stats.messages:.2f} us a message; "
+          f"CPU time (both threads) {1e3 * cpu:.0f} ms")
+    print(f"bytes per cycle: {path.stat().st_size / 1e6:.2f} MB on disk: " + ", ".join(
+        f"{name} {size / 1e6:.2f} MB" for name, size in file_parts(path).items()))
     print(f"memory per cycle: the record {record_bytes / 1e6:.1f} MB; writing its log allocates "
           f"{peak / 1e6:.0f} MB at the peak")
+
+
+def file_parts(path: Path) -> dict[str, int]:
+    """The file's bytes by kind of record: the chunks (compressed messages, and the schemas
+    at the head of the first), the message indexes (16 bytes a message, uncompressed), the
+    rest (header, metadata, attachments, summary with its copy of the schemas, footer)."""
+    data = path.read_bytes()
+    parts = {"chunks": 0, "message indexes": 0, "the rest": 16}      # the two magics
+    pos = 8
+    while pos < len(data) - 8:
+        op, length = data[pos], struct.unpack_from("<Q", data, pos + 1)[0]
+        kind = "chunks" if op == 0x06 else "message indexes" if op == 0x07 else "the rest"
+        parts[kind] += 9 + length
+        pos += 9 + length
+    return parts
 
 
 def compression(rec, arm, rate, tmp: Path) -> None:
@@ -129,11 +156,12 @@ def _round_significant(x: np.ndarray, digits: int) -> np.ndarray:
 
 
 def encodings(rec, arm, rate) -> None:
-    """The numeric topics' bytes a cycle in other encodings, against this log's JSON (9
-    significant digits, fixed width), each topic's messages compressed with zstd-1 in one
-    piece: JSON at fewer digits (the values rounded, the rest of the text alike), and the
-    same numbers as packed binary floats (what a protobuf or flatbuffer message of float64
-    or float32 fields holds, tags and headers left out: a lower bound for those encodings)."""
+    """The numeric topics' bytes a cycle in other encodings, against this log's JSON (fixed
+    point at DECIMALS, fixed width), each topic's messages compressed with zstd-1 in one
+    piece: the same JSON with one decimal less and one more for every unit, at 9 significant
+    digits (the format before the stated resolution), and the numbers as packed binary floats
+    (what a protobuf or flatbuffer message of float64 or float32 fields holds, tags and headers
+    left out: a lower bound for those encodings)."""
     import zstandard
     z = zstandard.ZstdCompressor(level=1)
     c, _ = lb._frame(rec, arm, 1, ORIGIN, scene_rate_hz=rate)
@@ -142,15 +170,13 @@ def encodings(rec, arm, rate) -> None:
     floats = {name: np.column_stack([x for x in cols.columns if x.dtype.kind == "f"]) for name, cols in topics}
     print("numeric topics' bytes a cycle (zstd-1, MB; encode ms):")
     rows = []
-    for label, digits in (("JSON, 9 digits (this log)", None), ("JSON, 7 digits", 7), ("JSON, 6 digits", 6),
-                          ("JSON, 5 digits", 5)):
+    for label, change in (("JSON, DECIMALS (this log)", lambda d: d), ("JSON, a decimal less", lambda d: d - 1),
+                          ("JSON, a decimal more", lambda d: d + 1), ("JSON, 9 significant digits", lambda d: None)):
         t0 = time.perf_counter()
         texts = []
         for name, cols in topics:
-            if digits:
-                cols = lb.Columns(cols.template, [_round_significant(x, digits) if x.dtype.kind == "f" else x
-                                                  for x in cols.columns])
-            texts.append(render(cols)[0].tobytes())
+            decimals = [None if d is None else change(d) for d in cols.decimals]
+            texts.append(render(lb.Columns(cols.template, cols.columns, decimals))[0].tobytes())
         dt = time.perf_counter() - t0
         rows.append((label, sum(len(z.compress(b)) for b in texts), dt))
     for label, dtype in (("binary float64", "<f8"), ("binary float32", "<f4")):

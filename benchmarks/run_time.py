@@ -11,12 +11,14 @@ the floor the logs add to: the logs' cost is the ratio of the two wall times, me
 one run (bare and logged runs alternate, --pairs of them). benchmarks/log_cost.py splits one
 cycle's log by topic.
 
-Measured on a shared 2-core machine under a load average of ~13 (each figure several times a
-quiet machine's): logs cost 1.36x and 1.29x the bare run (all pairs 1.32x); the writer
-process 23.3 s for 10 cycles beside 28.3 s of co-simulation, of which the run waited 3.3 s
-(2.2 s of it the last cycle's log, the only one nothing runs beside); the rest of the
-difference is the writer's share of the two loaded cores slowing the co-simulation (28.3 s
-against 24.3 s bare). 5.25 MB a cycle.
+Measured on a shared 2-core machine under a load average of 10-13 (each figure several times a
+quiet machine's), this version and the one before the stated resolution one after the other:
+logs cost 0.88x and 1.17x the bare run (all pairs 1.03x; before: 1.15x and 0.96x, all pairs
+1.07x: at this load the wall-time ratio is mostly the load's drift); the writer process 13.0 s
+for 10 cycles beside 18.6 s of co-simulation, of which the run waited 1.9 s (1.4 s of it the
+last cycle's log, the only one nothing runs beside). 3.02 MB a cycle (before: 5.77 MB). The
+CPU time of one cycle's write_cycle_file (the same record, process time, the best of five) fell from 0.35-0.36 s to
+0.31-0.32 s.
 """
 from __future__ import annotations
 

@@ -69,8 +69,8 @@ __all__ = [
 # decimals of its unit here, i.e. rounded to 10**-d of the unit (README, "The cycle log's
 # topics"). Below these the float64 record's digits are integration and round-off noise to a
 # plot, and they cost the most bytes: at 1 kHz the last digits change every message and do
-# not compress. The joint and tool errors get ten times their angle's and position's
-# resolution in their magnified units (mrad, mm), since their plots span 0.3 mrad and 4 mm.
+# not compress. The joint error, in mrad, gets ten times the angles' resolution (its plot
+# spans 0.3 mrad); the tool error, in mm, has the positions' (1 um; its plot spans 4 mm).
 DECIMALS: dict[str, int] = {
     "rad": 6,        # 1 urad
     "rad/s": 4,

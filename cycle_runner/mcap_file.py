@@ -30,7 +30,8 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 from mcap.reader import make_reader
 
-LOGBOOK_VERSION = "1"
+# 2: the numeric topics at a stated resolution (logbook.DECIMALS), the duplicate units dropped.
+LOGBOOK_VERSION = "2"
 LIBRARY = f"cycle-runner logbook/{LOGBOOK_VERSION}"
 SCHEMA_DIR = Path(__file__).with_name("foxglove_schemas")
 

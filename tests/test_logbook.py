@@ -800,3 +800,10 @@ def test_fixed_point_columns_write_their_decimals():
         b"[ 2,0.00]", b"[-3,7.00]"]      # a sign column only where a value is negative
     with pytest.raises(ValueError, match="only float columns take decimals"):
         Columns("[%s]", [np.arange(3)], (2,))
+
+
+def test_the_readme_states_the_log_resolution():
+    """README's resolution table is logbook.DECIMALS, unit for unit."""
+    text = (ROOT / "README.md").read_text()
+    table = dict(re.findall(r"^\| [^|]+ \| `([^`]+)` \| 1e-(\d+) \|$", text, re.M))
+    assert {u: int(d) for u, d in table.items()} == DECIMALS
