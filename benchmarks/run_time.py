@@ -17,8 +17,8 @@ logs cost 0.88x and 1.17x the bare run (all pairs 1.03x; before: 1.15x and 0.96x
 1.07x: at this load the wall-time ratio is mostly the load's drift); the writer process 13.0 s
 for 10 cycles beside 18.6 s of co-simulation, of which the run waited 1.9 s (1.4 s of it the
 last cycle's log, the only one nothing runs beside). 3.02 MB a cycle (before: 5.77 MB). The
-CPU time of one cycle's write_cycle_file (the same record, process time, the best of five) fell from 0.35-0.36 s to
-0.31-0.32 s.
+CPU time of one cycle's write_cycle_file (the same record, process time, the best of five)
+fell from 0.35-0.36 s to 0.31-0.32 s.
 """
 from __future__ import annotations
 
