@@ -6,35 +6,35 @@ Runs one cycle of the scenario without logs, then, on its record, prints in one 
 
 - per topic: messages, microseconds per message to encode (JSON text, or fixed-width
   columns for the numeric topics), bytes per message before compression and after zstd
-  (each topic's records compressed on their own, so the shares add up roughly);
+  level 1 (each topic's records compressed on their own, so the shares add up roughly);
 - the whole cycle file: wall time of write_cycle_file by part, bytes on disk by kind of record
   (chunks, message indexes, the rest), the memory it allocates at its peak (tracemalloc) and
   the record's own size;
-- compression by measurement: zstd levels, lz4 and none, chunk sizes 1, 4 and 16 MiB (time
-  and bytes of the same cycle's records);
+- compression by measurement: the writer's zstd parameters (mcap_file.ZSTD_PARAMETERS), zstd
+  levels 1, 3 and 9, lz4 and none, chunk sizes 1, 4 and 16 MiB (time and bytes of the same
+  cycle's records);
 - the numeric topics' bytes in other encodings: JSON with a decimal less or more for every
   unit than the log's resolution (logbook.DECIMALS), at 9 significant digits, and packed
   binary float64 and float32 (a lower bound for protobuf or flatbuffer messages);
 - if the `foxglove-sdk` package is installed, its Rust MCAP writer on the same message bytes
   (us per message through Channel.log), for comparison with this project's block writer.
 
-Measured on the default cycle (10001 rows, 52 515 messages), one run on a shared 2-core machine
-under a load average of 15-17 (times several times a quiet machine's; bytes do not depend on
-the load): 3.05 MB a cycle on disk (5.79 MB at 9 significant digits with the duplicate units):
-chunks 2.14 MB, message indexes 0.84 MB (16 bytes a message, uncompressed: the MCAP index
-Foxglove's indexed reader needs), the rest 0.07 MB (the summary's copy of the schemas, most of
-it). Per message (zstd): /joint_states 92 B, /controller 57 B, /tool/error 18 B,
-/contact/force_estimate 17 B, /contact/force 8.5 B (about what a message's header and time
-stamp cost). write_cycle_file 2013 ms (encode 1540, compress and write 430), 49 MB allocated at
-the peak; zstd level 1 2.98 MB of chunks and index at any chunk size (1 MiB kept: a player
-decompresses one small chunk to seek), level 3 3.28-3.33 MB and slower, lz4 5.7 MB, none 23.4
-MB. The numeric topics alone: 1.57 MB at the log's resolution (2.19 B a number), 0.73 MB a
-decimal less, 2.36 MB a decimal more, 4.05 MB at 9 significant digits; packed float64 5.11 MB,
-float32 2.47 MB. Written whole, a decimal less for every unit makes 2.29 MB a cycle, two less
-1.84 MB; with every value 0 the five 1 kHz topics still take 0.35 MB of chunk (record headers,
-time stamps, text), so with the message indexes, the 3D topics and the summary a cycle's floor
-at 1 kHz is about 1.5 MB before any number. foxglove-sdk 0.30.3's Rust writer,
-measured before on the same messages, took 45 us a message through Channel.log (this writer:
+Measured on the default cycle (10001 rows, 43 296 messages: /contact/force holds its runs of
+equal values, 782 messages), one run on a shared 2-core machine under a load average of 8-11
+(times a few times a quiet machine's; bytes do not depend on the load): 2.19 MB a cycle on disk:
+chunks 1.43 MB, message indexes 0.70 MB (16 bytes a message, uncompressed: the MCAP index
+Foxglove's indexed reader needs, see cycle_runner/mcap_file.py), the rest 0.07 MB (the summary's
+copy of the schemas, most of it). Per message (each topic alone, zstd level 1): /joint_states
+92 B, /controller 57 B, /contact/force 19 B (its runs' ends only), /tool/error 18 B,
+/contact/force_estimate 17 B. write_cycle_file 928 ms (encode 508, compress and write 397), CPU
+time 404 ms, 60 MB allocated at the peak. Compression of the same 21.1 MB of records, chunks and
+index: the writer's zstd parameters 2.12 MB (1 MiB chunks; 2.09-2.10 MB at 4 and 16 MiB) in 313
+ms, zstd level 1 2.70 MB in 77 ms, level 3 3.04-3.09 MB, level 9 2.28-2.36 MB in 790-820 ms, lz4
+5.4 MB, none 21.8 MB. The numeric topics alone (zstd level 1): 1.57 MB at the log's resolution
+(2.19 B a number), 0.73 MB a decimal less, 2.36 MB a decimal more, 4.05 MB at 9 significant
+digits; packed float64 5.11 MB, float32 2.47 MB. Measured before (every /contact/force message,
+zstd level 1): written whole, a decimal less for every unit made 2.29 MB a cycle, two less 1.84
+MB; foxglove-sdk 0.30.3's Rust writer took 45 us a message through Channel.log (this writer:
 about 8 us to compress and write), so it is not adopted.
 """
 from __future__ import annotations
@@ -131,18 +131,19 @@ def compression(rec, arm, rate, tmp: Path) -> None:
     ids = {t.name: i + 1 for i, t in enumerate(lb.TOPIC_TABLE)}
     data, offsets, channels, log_times, _ = lb.cycle_records(c, ids)
     print(f"compression of the same {len(data) / 1e6:.1f} MB of records (chunk MiB, ms, MB on disk):")
-    for comp, level in (("zstd", 1), ("zstd", 3), ("lz4", 0), ("none", 0)):
+    # level None: the writer's own zstd parameters (mcap_file.ZSTD_PARAMETERS)
+    for comp, level in (("zstd", None), ("zstd", 1), ("zstd", 3), ("zstd", 9), ("lz4", 0), ("none", 0)):
         for chunk in (1 << 20, 4 << 20, 16 << 20):
             path = tmp / "c.mcap"
             with open(path, "wb") as f:
-                w = McapWriter(f, compression=comp, chunk_size=chunk, zstd_level=level or 1)
+                w = McapWriter(f, compression=comp, chunk_size=chunk, zstd_level=level)
                 w.start("", "bench")
                 t0 = time.perf_counter()
                 w.add_records(data, offsets, channels, log_times)
                 w.finish()
                 dt = time.perf_counter() - t0
-            name = f"{comp}{'-' + str(level) if comp == 'zstd' else ''}"
-            print(f"  {name:<8}{chunk >> 20:>4}{1e3 * dt:>8.0f}{path.stat().st_size / 1e6:>8.2f}")
+            name = f"{comp}-{level or 'own'}" if comp == "zstd" else comp
+            print(f"  {name:<9}{chunk >> 20:>4}{1e3 * dt:>8.0f}{path.stat().st_size / 1e6:>8.2f}")
 
 
 def _round_significant(x: np.ndarray, digits: int) -> np.ndarray:

@@ -11,14 +11,15 @@ the floor the logs add to: the logs' cost is the ratio of the two wall times, me
 one run (bare and logged runs alternate, --pairs of them). benchmarks/log_cost.py splits one
 cycle's log by topic.
 
-Measured on a shared 2-core machine under a load average of 10-13 (each figure several times a
-quiet machine's), this version and the one before the stated resolution one after the other:
-logs cost 0.88x and 1.17x the bare run (all pairs 1.03x; before: 1.15x and 0.96x, all pairs
-1.07x: at this load the wall-time ratio is mostly the load's drift); the writer process 13.0 s
-for 10 cycles beside 18.6 s of co-simulation, of which the run waited 1.9 s (1.4 s of it the
-last cycle's log, the only one nothing runs beside). 3.02 MB a cycle (before: 5.77 MB). The
-CPU time of one cycle's write_cycle_file (the same record, process time, the best of five)
-fell from 0.35-0.36 s to 0.31-0.32 s.
+Measured on a shared 2-core machine under a load average of 6-7 (a background study at nice
+19), this version and the one before it (zstd level 1, every /contact/force message) one after
+the other: logs cost 1.83x and 1.98x the bare run, all pairs 1.90x (before: 1.56x and 1.40x,
+1.48x); the writer process 6.55 s for 10 cycles beside 5.45 s of co-simulation (before: 4.46 s
+beside 5.05 s), the run waiting 1.39 s for it (before 0.75 s). With the co-simulation this fast
+the writer, not the step loop, sets the pace, and the 0.16 s of CPU time a cycle that zstd's
+lazy2 search costs over level 1 shows in the ratio. 2.16 MB a cycle (before: 3.02 MB). Under a
+load of 10-13, with the co-simulation 18.6 s for 10 cycles, the version before measured 0.88x
+and 1.17x: the ratio depends on how fast the co-simulation runs beside the writer.
 """
 from __future__ import annotations
 

@@ -24,7 +24,9 @@ Time: every message's log time, publish time and header timestamp is
 run's start time, once) and Foxglove overlays the cycles; topic names are identical in every
 cycle. All messages are JSON, schema encoding ``jsonschema``.
 
-Rates: "numeric", every row (``numeric_rate_hz=None``) or decimated; "scene", ``scene_rate_hz``
+Rates: "numeric", every row (``numeric_rate_hz=None``) or decimated (a topic whose value holds
+over long stretches, /contact/force, leaves out the messages inside its runs of equal values,
+see :func:`held_runs`); "scene", ``scene_rate_hz``
 (default 50 Hz); "once", one message at the first scene row (the constant link entities, the
 reference curve and the tool error magnified ERROR_MAGNIFICATION times: SceneEntity lifetime 0 keeps them until replaced, and Foxglove, seeking,
 delivers each topic's latest message before the seek point, so they stay shown); "events",
@@ -334,10 +336,37 @@ Messages = tuple[Sequence[int], Iterable[str]]
 
 @dataclass
 class ColumnMessages:
-    """One topic's messages as one JSON shape over value columns (see json_columns)."""
+    """One topic's messages as one JSON shape over value columns (see json_columns); kept:
+    the messages written (None: all of them, see :func:`held_runs`)."""
 
     times: np.ndarray            # (M,) int64 log times, ns
     columns: Columns
+    kept: np.ndarray | None = None
+
+    def kept_mask(self) -> np.ndarray:
+        return np.ones(len(self.times), bool) if self.kept is None else self.kept
+
+
+STAMP_COLUMNS = 2      # a numeric topic's first columns: the time stamp's sec and nsec
+
+
+def held_runs(columns: Columns) -> np.ndarray:
+    """(M,) bool, the messages to write of a topic whose value holds for long stretches: all
+    but those equal, at the log's resolution and time stamp aside, to the message before and
+    the one after. Foxglove draws a plot as straight lines from one message to the next, so the
+    first and last message of a run of equal values draw the same line as all of them; a panel
+    showing the latest message before a time shows the same values (with the run's first time
+    stamp). A non-finite value equals nothing, so its message stays."""
+    M = columns.count
+    keep = np.ones(M, bool)
+    if M < 3:
+        return keep
+    inner = np.ones(M - 2, bool)
+    for x, d in zip(columns.columns[STAMP_COLUMNS:], columns.decimals[STAMP_COLUMNS:]):
+        v = np.rint(x * 10.0 ** d) if d is not None else np.asarray(x)     # as json_columns rounds
+        inner &= (v[1:-1] == v[:-2]) & (v[1:-1] == v[2:])
+    keep[1:-1] = ~inner
+    return keep
 
 _NONE: Messages = ([], ())
 _XYZ = '{"x":%s,"y":%s,"z":%s}'
@@ -391,12 +420,15 @@ def encode_tool_error(c: CycleFrame) -> ColumnMessages:
     return _stamped(c, rows, tmpl, cols, ["m"] * 3 + ["mm"] * 4)
 
 
-def force_encoder(attr: str) -> Callable[[CycleFrame], ColumnMessages]:
+def force_encoder(attr: str, hold: bool = False) -> Callable[[CycleFrame], ColumnMessages]:
     """The encoder of a force topic of record field ``attr`` (rows, 3) N, base frame:
     ``{"timestamp", "frame_id": "base", "force": {x, y, z}, "norm"}`` every numeric row
     (schema cycle_runner.ContactForce). With it a force topic is one TOPIC_TABLE line::
 
         Topic("/contact/force_estimate", "cycle_runner.ContactForce", force_encoder("F_hat"), ("t", "F_hat"), "numeric")
+
+    hold: leave out the messages inside runs of equal values (:func:`held_runs`), for a force
+    that is constant over long stretches.
     """
     tmpl = "{" + _STAMP + ',"frame_id":"base","force":' + _XYZ + ',"norm":%s}'
 
@@ -405,13 +437,19 @@ def force_encoder(attr: str) -> Callable[[CycleFrame], ColumnMessages]:
         force = np.asarray(getattr(c.rec, attr), np.float64)[rows]
         if force.ndim != 2 or force.shape[1] != 3:
             raise ValueError(f"record field {attr} has shape {force.shape[1:]} a row, a force topic needs (3,)")
-        return _stamped(c, rows, tmpl, list(force.T) + [np.linalg.norm(force, axis=1)], ["N"] * 4)
+        out = _stamped(c, rows, tmpl, list(force.T) + [np.linalg.norm(force, axis=1)], ["N"] * 4)
+        if hold:
+            out.kept = held_runs(out.columns)
+        return out
     encode.__name__ = f"encode_{attr}"
     return encode
 
 
-# The human's push, and the controller's estimate of it (F_hat) in the same message shape.
-encode_contact_force = force_encoder("F_contact")
+# The human's push, and the controller's estimate of it (F_hat) in the same message shape. The
+# push is 0 outside its window and constant on its plateau: 92 % of the default cycle's
+# messages are inside runs of equal values, left out (held_runs; 0.15 MB of message index
+# and about 0.07 MB of chunk a cycle); the estimate changes every step.
+encode_contact_force = force_encoder("F_contact", hold=True)
 encode_push_estimate = force_encoder("F_hat")
 
 
@@ -776,7 +814,9 @@ def encode_cycle(record: CycleRecord, arm, cycle_index: int, log_time_origin_ns:
     for order, topic in enumerate(TOPIC_TABLE):
         out = topic.encode(c)
         if isinstance(out, ColumnMessages):
-            times, datas = out.times.tolist(), render_all(out.columns)
+            keep = out.kept_mask()
+            times = out.times[keep].tolist()
+            datas = [d for d, k in zip(render_all(out.columns), keep.tolist()) if k]
         else:
             times, texts = out
             datas = [t.encode() for t in texts]
@@ -806,7 +846,7 @@ def cycle_records(c: CycleFrame, channel_ids: Mapping[str, int]):
         cid = channel_ids[topic.name]
         if isinstance(out, ColumnMessages):
             column_topics.append((order, topic.name, cid, out))
-            counts[topic.name] = len(out.times)
+            counts[topic.name] = int(out.kept_mask().sum())
         else:
             times, texts = out
             before = len(sparse)
@@ -848,41 +888,58 @@ def cycle_records(c: CycleFrame, channel_ids: Mapping[str, int]):
         good_times = times[fits]
         if not fits.all():
             block = block[fits]
+        keeps = np.column_stack([cm.kept_mask() for *_, cm in column_topics])     # (rows, topics)
         bad = np.flatnonzero(~fits).tolist()
-        for order, name, cid, cm in column_topics:
+        for t, (order, name, cid, cm) in enumerate(column_topics):
             for i, data in zip(bad, render_rows_text(cm.columns, bad)):
-                sparse.append((int(times[i]), order, cid, message_record(cid, int(times[i]), data)))
+                if keeps[i, t]:
+                    sparse.append((int(times[i]), order, cid, message_record(cid, int(times[i]), data)))
+        kept_cells = keeps[fits]                                                  # (block rows, topics)
         first_order = column_topics[0][0]
         block_cids = np.array([cid for _, _, cid, _ in column_topics], np.int64)
     else:
         good_times = np.zeros(0, np.int64)
         block = np.zeros((0, 0), np.uint8)
         topic_off = block_cids = np.zeros(0, np.int64)
+        kept_cells = np.zeros((0, 0), bool)
+        widths = []
         first_order = len(TOPIC_TABLE)
     sparse.sort(key=lambda m: (m[0], m[1]))
-    G, W = block.shape
+    G = block.shape[0]
+    widths_a = np.asarray(widths, np.int64)
+    if kept_cells.all():
+        flat = block.reshape(-1)
+        cell_off = np.broadcast_to(topic_off, kept_cells.shape)
+    else:
+        # the records left out (held_runs) are cut from the block's rows
+        flat = block[np.repeat(kept_cells, widths_a, axis=1)]
+        cell = kept_cells * widths_a
+        cell_off = np.cumsum(cell, axis=1) - cell
+    # each block row's first byte in flat (row_base[G]: its length)
+    row_base = np.concatenate([[0], np.cumsum(kept_cells @ widths_a)]).astype(np.int64)
     lt_s = np.array([m[0] for m in sparse], np.int64)
     ord_s = np.array([m[1] for m in sparse], np.int64)
     # where each sparse record goes among the block's rows (before row pos)
     pos = np.where(ord_s < first_order, np.searchsorted(good_times, lt_s, "left"),
                    np.searchsorted(good_times, lt_s, "right")).astype(np.int64)
     sizes = np.array([len(m[3]) for m in sparse], np.int64)
-    sparse_off = pos * W + np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    sparse_off = row_base[pos] + np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
     inserted = np.cumsum(np.bincount(pos, weights=sizes, minlength=G + 1)).astype(np.int64)
-    row_off = np.arange(G, dtype=np.int64) * W + inserted[:G]
-    offsets = np.concatenate([(row_off[:, None] + topic_off[None, :]).ravel(), sparse_off])
-    channels = np.concatenate([np.tile(block_cids, G), np.array([m[2] for m in sparse], np.int64)])
-    log_times = np.concatenate([np.repeat(good_times, len(block_cids)), lt_s])
+    row_off = row_base[:G] + inserted[:G]
+    offsets = np.concatenate([(row_off[:, None] + cell_off)[kept_cells], sparse_off])
+    channels = np.concatenate([np.broadcast_to(block_cids, kept_cells.shape)[kept_cells],
+                               np.array([m[2] for m in sparse], np.int64)])
+    log_times = np.concatenate([np.broadcast_to(good_times[:, None], kept_cells.shape)[kept_cells], lt_s])
     order = np.argsort(offsets, kind="stable")
     pieces = []
     cur = 0
     for p, m in zip(pos.tolist(), sparse):
         if p > cur:
-            pieces.append(block[cur:p])
+            pieces.append(flat[row_base[cur]:row_base[p]])
             cur = p
         pieces.append(m[3])
     if cur < G:
-        pieces.append(block[cur:])
+        pieces.append(flat[row_base[cur]:])
     return b"".join(pieces), offsets[order], channels[order], log_times[order], counts
 
 

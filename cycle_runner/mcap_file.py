@@ -16,6 +16,14 @@ the head of the first chunk after their registration (compressed with it), then 
 (schemas, channels, statistics, chunk, attachment and metadata indexes, summary offsets) and
 the footer; it is read back with the mcap library (and, in the tests, with TypeScript
 @mcap/core).
+
+The message indexes (16 bytes a message, uncompressed: 0.70 MB of a default cycle's 2.2 MB) are
+optional in the MCAP spec but kept: Foxglove Studio 1.48 opens a file with chunk indexes
+through @mcap/core's McapIndexedReader, whose ChunkCursor takes a chunk's messages only from
+the MessageIndex records its ChunkIndex points to (loadMessageIndexes; a chunk without them
+yields no message), and it falls back to reading the whole file as a stream only when the
+summary has no chunk indexes, which would also take the python and TypeScript readers' indexed
+(seeking) reads away.
 """
 from __future__ import annotations
 
@@ -31,7 +39,8 @@ import numpy as np
 from mcap.reader import make_reader
 
 # 2: the numeric topics at a stated resolution (logbook.DECIMALS), the duplicate units dropped.
-LOGBOOK_VERSION = "2"
+# 3: /contact/force without the messages inside its runs of equal values (logbook.held_runs).
+LOGBOOK_VERSION = "3"
 LIBRARY = f"cycle-runner logbook/{LOGBOOK_VERSION}"
 SCHEMA_DIR = Path(__file__).with_name("foxglove_schemas")
 
@@ -48,12 +57,20 @@ def official_schema_bytes(name: str, schema_dir: Path | None = None) -> bytes:
 
 
 COMPRESSIONS = ("zstd", "lz4", "none")
-# Measured by benchmarks/log_cost.py on the default cycle: zstd level 1 is both faster and
-# smaller than level 3 on these fixed-width records (5.0 MB against 5.9), lz4 twice the bytes.
-# The chunk size hardly changes bytes or time (1, 4, 16 MiB within 1 %), but a player reads
+# Measured by benchmarks/log_cost.py and a sweep of zstd's parameters on the default cycle's
+# 21 MB of records: zstd's fast levels find few of the matches of these fixed-width rows (level
+# 1 2.0 MB of chunks, level 3 2.3, level 9 1.6 in 0.3 s of CPU time a cycle). A row's fields
+# line up with the previous row's a row width back (about 2.2 kB), so the search needs only the
+# most recent position of a few bytes: zstd's lazy2 with a small hash table (2**13 entries: it
+# keeps the latest position, the previous row's), one search and matches of 6 bytes or more
+# (shorter ones cost more than the digits they replace) gives 1.42 MB in 0.16 s, against 1.47-1.54
+# MB with 2**15-2**17 entries and the optimal parsers' 1.37-1.51 MB in 1.8-2.9 s. A reader
+# decompresses it as fast as level 1. lz4 gives more than twice the bytes.
+# The chunk size hardly changes bytes or time (1, 4, 16 MiB within 3 %), but a player reads
 # and decompresses a whole chunk for any message in it: 1 MiB keeps Foxglove's seeks and plot
 # loading cheap.
-ZSTD_LEVEL = 1
+ZSTD_PARAMETERS = dict(window_log=20, chain_log=12, hash_log=13, search_log=1, min_match=6,
+                       target_length=16, strategy=5)   # 5: zstd's lazy2
 DEFAULT_CHUNK_SIZE = 1 << 20
 
 
@@ -141,7 +158,7 @@ class McapWriter:
     """
 
     def __init__(self, f, *, compression: str = "zstd", chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 zstd_level: int = ZSTD_LEVEL, chunk_crc: bool = False):
+                 zstd_level: int | None = None, chunk_crc: bool = False):
         if compression not in COMPRESSIONS:
             raise ValueError(f"compression must be one of {list(COMPRESSIONS)}, got {compression!r}")
         self._f = f
@@ -152,8 +169,11 @@ class McapWriter:
         if compression == "zstd":
             import zstandard
 
-            # one compressor per call: a ZstdCompressor must not be shared between threads
-            self._compress = lambda data: zstandard.ZstdCompressor(level=zstd_level).compress(data)
+            # zstd_level None: ZSTD_PARAMETERS; one compressor per call: a ZstdCompressor must
+            # not be shared between threads
+            params = (zstandard.ZstdCompressionParameters.from_level(zstd_level) if zstd_level is not None
+                      else zstandard.ZstdCompressionParameters(**ZSTD_PARAMETERS))
+            self._compress = lambda data: zstandard.ZstdCompressor(compression_params=params).compress(data)
         elif compression == "lz4":
             import lz4.frame
             self._compress = lz4.frame.compress

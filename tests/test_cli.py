@@ -18,7 +18,7 @@ from _mcap_checks import foxglove_validator, node_counts
 from cycle_runner.cli import _run_parser, main
 from cycle_runner.laws import LAW_NAMES
 from cycle_runner.learning import LEARNERS, LEARNING_METHODS
-from cycle_runner.logbook import TOPIC_TABLE, TOPICS, read_topic_counts
+from cycle_runner.logbook import TOPIC_TABLE, TOPICS, read_messages, read_topic_counts
 
 ROOT = Path(__file__).resolve().parents[1]
 CLOSED = ROOT / "scenarios" / "closed_curve.yaml"
@@ -57,15 +57,30 @@ def test_run_writes_one_mcap_per_cycle_and_a_summary(logged_run):
 
 def test_every_cycle_has_the_same_topics_and_counts_from_the_same_origin(logged_run):
     counts = [read_topic_counts(p) for p in sorted(logged_run.glob("cycle-*.mcap"))]
+    # the push's magnitude is drawn per cycle: the rows its ramps round to equal values differ
+    pushes = [c.pop("/contact/force") for c in counts]
     assert counts[0] == counts[1] == counts[2]
     c = counts[0]
     # 10 s at 1 ms: 10001 rows (the last is the end of the cycle) on the numeric topics;
     # 3D topics at 50 Hz: every 20th row plus the last; the constant entities once.
-    assert set(c) == set(TOPICS)
+    assert set(c) | {"/contact/force"} == set(TOPICS)
     per_rate = {"numeric": 10001, "scene": 501, "once": 1}
     for topic in TOPIC_TABLE:
-        if topic.rate in per_rate:
+        if topic.rate in per_rate and topic.name != "/contact/force":
             assert c[topic.name] == per_rate[topic.rate], topic.name
+    # The push holds its runs of equal values (0 before and after it, its plateau): the first
+    # and last row of each run, and the rows of the ramps (4.8-5.2 s, 8.2-8.6 s; 401 rows each, 390
+    # in cycle 1: the ones nearest their ends round to the run's value) in between.
+    for p, n in zip(sorted(logged_run.glob("cycle-*.mcap")), pushes):
+        msgs = [(lt, m) for _, _, lt, m in read_messages(p, ["/contact/force"])]
+        ms = [round((lt - msgs[0][0]) / 1e6) for lt, _ in msgs]
+        assert len(ms) == n and ms[0] == 0 and ms[-1] == 10000
+        assert all(k in (0, 10000) or 4799 <= k <= 5201 or 8199 <= k <= 8601 for k in ms), ms
+        for a, b in ((4800, 5200), (8200, 8600)):
+            assert len([k for k in ms if a <= k <= b]) >= 380, (a, b)
+        for (a, ma), (b, mb) in zip(msgs, msgs[1:]):
+            if b - a > 1_000_000:        # a run left out: the messages either side are equal
+                assert {**ma, "timestamp": 0} == {**mb, "timestamp": 0}, (a, b)
     assert {t.rate for t in TOPIC_TABLE} - set(per_rate) == {"events"}   # no rate left unchecked
     starts = []
     for p in sorted(logged_run.glob("cycle-*.mcap")):

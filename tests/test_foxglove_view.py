@@ -88,6 +88,7 @@ def view(tmp_path_factory):
                           env={**os.environ, "CHROMIUM": CHROMIUM})
     assert proc.returncode == 0, f"render_check.mjs failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     result = json.loads((shots / "result.json").read_text())
+    result["cycle_counts"] = read_topic_counts(cycle)
     print(f"Foxglove screenshots in {shots}")
     if os.environ.get("UPDATE_DOCS_IMAGES"):
         DOCS_IMAGES.mkdir(exist_ok=True)
@@ -129,10 +130,14 @@ def test_every_plot_path_of_the_cycle_layout_has_the_whole_cycle(view):
             labels = [p["label"] for p in cfg["paths"]]
             assert got["legend"] == labels, pid
             assert sorted(got["series"]) == sorted(labels), pid
+            topic_of = {p["label"]: p["value"].split(".")[0] for p in cfg["paths"]}
             for label, s in got["series"].items():
                 # 10 s at 1 kHz, one point per message, every one a number, x = time into the cycle
-                assert s["count"] == s["finite"] == 10001, (pid, label, s)
+                # (/contact/force holds its runs of equal values: the first and last message of each)
+                n = 10001 if topic_of[label] != "/contact/force" else result["cycle_counts"]["/contact/force"]
+                assert s["count"] == s["finite"] == n, (pid, label, s)
                 assert s["xmin"] == 0 and s["xmax"] == 10, (pid, label, s)
+        assert 700 < result["cycle_counts"]["/contact/force"] < 900       # the ramps' rows and 4
         force = load["plots"]["Plot!crforce"]["series"]["|F| N"]
         assert force["min"] == 0 and 15 < force["max"] < 30          # the scenario's ~20 N push
         gain = load["plots"]["Plot!crgain"]["series"]["j1 1/s^3"]

@@ -101,9 +101,10 @@ OPTS = dict(link_transforms=stub_link_transforms, scene_rate_hz=50.0, )
 
 # 300 rows at 1 ms: numeric every row; scene rows 0, 20, ..., 280 and the last (299) = 16;
 # the constant scene entities (links, reference curve, magnified error) once; /log events: start, j2 on,
-# j2 off, j4 on, end = 5.
+# j2 off, j4 on, end = 5. /contact/force holds its runs of equal values (0, the push's
+# plateau at rows 150-219, 0): their first and last rows 0, 149, 150, 219, 220, 299 = 6.
 PER_RATE = {"numeric": 300, "scene": 16, "once": 1, "events": 5}
-EXPECTED = {t.name: PER_RATE[t.rate] for t in TOPIC_TABLE}
+EXPECTED = {t.name: PER_RATE[t.rate] for t in TOPIC_TABLE} | {"/contact/force": 6}
 FOXGLOVE_TOPICS = [t.name for t in TOPIC_TABLE if t.schema.startswith("foxglove.")]
 
 
@@ -144,7 +145,7 @@ def test_counts_exact(logged):
     path, _, stats, _ = logged
     assert read_topic_counts(path) == EXPECTED
     assert stats.counts == EXPECTED
-    assert stats.messages == sum(EXPECTED.values()) == 1588
+    assert stats.messages == sum(EXPECTED.values()) == 1294
 
 
 def test_early_stop_counts(tmp_path, arm):
@@ -155,8 +156,9 @@ def test_early_stop_counts(tmp_path, arm):
     counts = read_topic_counts(path)
     # scene rows 0..240 step 20 (13) + last row 249 = 14; links and reference curve once
     # /log: start, j2 on, j2 off, stopped early (j4 saturates only after step 250) = 4
+    # /contact/force: rows 0, 149, 150, 219, 220 and the last, 249 = 6
     per_rate = {"numeric": 250, "scene": 14, "once": 1, "events": 4}
-    assert counts == {t.name: per_rate[t.rate] for t in TOPIC_TABLE}
+    assert counts == {t.name: per_rate[t.rate] for t in TOPIC_TABLE} | {"/contact/force": 6}
     logs = [m[3] for m in read_messages(path, ["/log"])]
     assert logs[-1]["level"] == 3
     assert logs[-1]["message"].startswith("cycle 3 stopped early: 250 of 400 steps")
@@ -441,7 +443,7 @@ def test_typescript_reader_agrees(logged):
     assert res["indexed"] == py
     assert res["stream"] == py
     assert res["statistics"] == py
-    assert res["messages"] == 1588
+    assert res["messages"] == 1294
     assert res["json_errors"] == 0
     assert res["schemas"]["/tf"] == ["foxglove.FrameTransforms", "jsonschema", "json"]
     assert sorted(res["metadata"]) == ["cycle", "fmus", "logbook", "scenario"]
@@ -704,6 +706,18 @@ def test_many_chunks_read_alike_by_both_readers(tmp_path, arm):
     assert res["json_errors"] == 0
 
 
+def test_held_runs_keep_the_ends_of_each_run_of_equal_values():
+    from cycle_runner.json_columns import Columns
+    sec, nsec = np.zeros(9, np.int64), np.arange(9) * 1_000_000     # the stamps never count
+    x = np.array([0.0, 0.0, 0.0, 1.0, 1.0004, 1.0, np.nan, np.nan, 2.0])
+    from cycle_runner import logbook
+    keep = logbook.held_runs(Columns('{"s":%s,"n":%s,"x":%s}', [sec, nsec, x], (None, None, 3)))
+    # 1.0004 is 1.000 at the resolution; a non-finite value equals nothing
+    assert keep.tolist() == [True, False, True, True, False, True, True, True, True]
+    short = Columns('{"s":%s,"n":%s,"x":%s}', [sec[:2], nsec[:2], x[:2]], (None, None, 3))
+    assert logbook.held_runs(short).tolist() == [True, True]      # two messages: both ends
+
+
 def test_a_force_topic_is_one_table_line(tmp_path, arm, monkeypatch):
     """A 3-vector force field logged by one Topic line (force_encoder): every numeric row,
     its norm, the project schema validating it, read back by both readers."""
@@ -759,22 +773,31 @@ def _get(msg, path):
 
 def test_numbers_are_the_record_at_the_stated_resolution(logged, arm):
     """Every number of the numeric topics is its record value rounded to the log's resolution
-    (DECIMALS of its unit): within half a unit of the last decimal, and no more decimals written."""
+    (DECIMALS of its unit): within half a unit of the last decimal, and no more decimals written.
+    Where a topic leaves rows out (held runs), the messages either side of the gap are equal and
+    hold the record's value at every row between: the straight line a plot draws is the record."""
     _, rec, _, msgs = logged
     rec.F_hat[:] = 0.0        # the fixture's record has no estimate: its zeros
-    by_topic = {}
-    for topic, _, _, data in msgs:
+    by_topic, rows_of = {}, {}
+    for topic, _, log_time, data in msgs:
         by_topic.setdefault(topic, []).append(data)
-    expected = _expected_numbers(rec, np.arange(rec.rows))
+        rows_of.setdefault(topic, []).append(round((log_time - ORIGIN) / 1e6))
+    all_rows = np.arange(rec.rows)
+    expected = _expected_numbers(rec, all_rows)
     assert set(expected) == {t.name for t in TOPIC_TABLE if t.rate == "numeric"}
+    assert rows_of["/contact/force"] == [0, 149, 150, 219, 220, 299]
     checked = 0
     for topic, fields in expected.items():
-        got = by_topic[topic]
-        assert len(got) == rec.rows
+        got, rows = by_topic[topic], np.array(rows_of[topic])
+        assert rows[0] == 0 and rows[-1] == rec.rows - 1 and (np.diff(rows) > 0).all(), topic
+        gaps = np.flatnonzero(np.diff(rows) > 1)
+        assert len(got) == rec.rows - int((np.diff(rows) - 1).sum())
         for path, (values, unit) in fields.items():
             d = DECIMALS[unit]
             logged_values = np.array([_get(m, path) for m in got])
-            assert np.abs(logged_values - values).max() <= 0.5 * 10.0 ** -d * (1 + 1e-6) + 1e-12, (topic, path)
+            assert np.array_equal(logged_values[gaps], logged_values[gaps + 1]), (topic, path)
+            held = logged_values[np.searchsorted(rows, all_rows, "right") - 1]
+            assert np.abs(held - values).max() <= 0.5 * 10.0 ** -d * (1 + 1e-6) + 1e-12, (topic, path)
             assert np.array_equal(np.round(logged_values, d), logged_values), (topic, path)
             checked += len(got)
     # every number of the numeric messages is one of those (none unchecked, no duplicate unit)
@@ -782,7 +805,7 @@ def test_numbers_are_the_record_at_the_stated_resolution(logged, arm):
         return sum(count(v) for v in m.values()) if isinstance(m, dict) else (
             sum(count(v) for v in m) if isinstance(m, list) else int(isinstance(m, float) or type(m) is int))
     numbers = sum(count({k: v for k, v in m.items() if k != "timestamp"}) for t in expected for m in by_topic[t])
-    assert checked == numbers == rec.rows * (1 + 4 * 9 + 4 * 5 + 7 + 4 + 4)
+    assert checked == numbers == rec.rows * (1 + 4 * 9 + 4 * 5 + 7 + 4) + 6 * 4
 
 
 def test_fixed_point_columns_write_their_decimals():
