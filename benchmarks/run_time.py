@@ -16,8 +16,8 @@ Measured on a shared 2-core machine under a load average of 6-7 (a background st
 the other: logs cost 1.83x and 1.98x the bare run, all pairs 1.90x (before: 1.56x and 1.40x,
 1.48x); the writer process 6.55 s for 10 cycles beside 5.45 s of co-simulation (before: 4.46 s
 beside 5.05 s), the run waiting 1.39 s for it (before 0.75 s). With the co-simulation this fast
-the writer, not the step loop, sets the pace, and the 0.16 s of CPU time a cycle that zstd's
-lazy2 search costs over level 1 shows in the ratio. 2.16 MB a cycle (before: 3.02 MB). Under a
+the writer, not the step loop, sets the pace, and zstd's lazy2 search (0.16 s of CPU time a
+cycle, level 1 0.03 s) shows in the ratio. 2.16 MB a cycle (before: 3.02 MB). Under a
 load of 10-13, with the co-simulation 18.6 s for 10 cycles, the version before measured 0.88x
 and 1.17x: the ratio depends on how fast the co-simulation runs beside the writer.
 """

@@ -58,9 +58,9 @@ def official_schema_bytes(name: str, schema_dir: Path | None = None) -> bytes:
 
 COMPRESSIONS = ("zstd", "lz4", "none")
 # Measured by benchmarks/log_cost.py and a sweep of zstd's parameters on the default cycle's
-# 21 MB of records: zstd's fast levels find few of the matches of these fixed-width rows (level
-# 1 2.0 MB of chunks, level 3 2.3, level 9 1.6 in 0.3 s of CPU time a cycle). A row's fields
-# line up with the previous row's a row width back (about 2.2 kB), so the search needs only the
+# 21 MB of records: zstd's fast levels find few of the matches of these fixed-width rows
+# (level 1 2.0 MB of chunks in 0.03 s of CPU time a cycle, level 3 2.3, level 9 1.6 in 0.4 s).
+# A row's fields line up with the previous row's a row width back (about 2.2 kB), so the search needs only the
 # most recent position of a few bytes: zstd's lazy2 with a small hash table (2**13 entries: it
 # keeps the latest position, the previous row's), one search and matches of 6 bytes or more
 # (shorter ones cost more than the digits they replace) gives 1.42 MB in 0.16 s, against 1.47-1.54
