@@ -74,17 +74,17 @@ __all__ = [
 # not compress. The joint error, in mrad, gets ten times the angles' resolution (its plot
 # spans 0.3 mrad); the tool error, in mm, has the positions' (1 um; its plot spans 4 mm).
 DECIMALS: dict[str, int] = {
-    "rad": 6,        # 1 urad
-    "rad/s": 4,
-    "rad/s^2": 3,
+    "rad": 5,        # 10 urad (the joint error has its own field, in mrad)
+    "rad/s": 3,
+    "rad/s^2": 2,
     "mrad": 4,       # 0.1 urad
     "m": 6,          # 1 um
     "mm": 3,         # 1 um
     "N m": 3,        # 1 mN m
     "N": 3,          # 1 mN
-    "J": 6,          # 1 uJ
+    "J": 5,          # 10 uJ
     "sigma": 6,      # the sliding variable, in the law's own unit (rad/s for FASTSMC)
-    "gain": 2,       # the FASTSMC adaptive gain L (some hundreds)
+    "gain": 1,       # the FASTSMC adaptive gain L (some hundreds)
 }
 
 # Per-joint fields, in message order: (JSON key, CycleRecord attribute or derived name, unit).
