@@ -11,9 +11,19 @@ The writer (:class:`McapWriter`) is this module's own, so that a whole cycle's m
 as one block of records built with numpy (:meth:`CycleLog.write_records`, see
 :func:`message_headers`) instead of one Python call per message; single messages
 (:meth:`CycleLog.write`) are buffered into chunks alike. The file is standard MCAP: chunks
-(zstd by default) each followed by its message indexes, then a summary (schemas, channels,
-statistics, chunk, attachment and metadata indexes, summary offsets) and the footer; it is
-read back with the mcap library (and, in the tests, with TypeScript @mcap/core).
+(zstd by default) each followed by its message indexes, the schema and channel records at
+the head of the first chunk after their registration (compressed with it), then a summary
+(schemas, channels, statistics, chunk, attachment and metadata indexes, summary offsets) and
+the footer; it is read back with the mcap library (and, in the tests, with TypeScript
+@mcap/core).
+
+The message indexes (16 bytes a message, uncompressed: 0.70 MB of a default cycle's 1.97 MB) are
+optional in the MCAP spec but kept: Foxglove Studio 1.48 opens a file with chunk indexes
+through @mcap/core's McapIndexedReader, whose ChunkCursor takes a chunk's messages only from
+the MessageIndex records its ChunkIndex points to (loadMessageIndexes; a chunk without them
+yields no message), and it falls back to reading the whole file as a stream only when the
+summary has no chunk indexes, which would also take the python and TypeScript readers' indexed
+(seeking) reads away.
 """
 from __future__ import annotations
 
@@ -28,7 +38,10 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 from mcap.reader import make_reader
 
-LOGBOOK_VERSION = "1"
+# 2: the numeric topics at a stated resolution (logbook.DECIMALS), the duplicate units dropped.
+# 3: /contact/force without the messages inside its runs of equal values (logbook.held_runs).
+# 4: a decimal less for angles, velocities, accelerations, energy and the adaptive gain.
+LOGBOOK_VERSION = "4"
 LIBRARY = f"cycle-runner logbook/{LOGBOOK_VERSION}"
 SCHEMA_DIR = Path(__file__).with_name("foxglove_schemas")
 
@@ -45,12 +58,20 @@ def official_schema_bytes(name: str, schema_dir: Path | None = None) -> bytes:
 
 
 COMPRESSIONS = ("zstd", "lz4", "none")
-# Measured by benchmarks/log_cost.py on the default cycle: zstd level 1 is both faster and
-# smaller than level 3 on these fixed-width records (5.0 MB against 5.9), lz4 twice the bytes.
-# The chunk size hardly changes bytes or time (1, 4, 16 MiB within 1 %), but a player reads
+# Measured by benchmarks/log_cost.py and a sweep of zstd's parameters on the default cycle's
+# 21 MB of records: zstd's fast levels find few of the matches of these fixed-width rows
+# (level 1 2.0 MB of chunks in 0.03 s of CPU time a cycle, level 3 2.3, level 9 1.6 in 0.4 s).
+# A row's fields line up with the previous row's a row width back (about 2.2 kB), so the search needs only the
+# most recent position of a few bytes: zstd's lazy2 with a small hash table (2**13 entries: it
+# keeps the latest position, the previous row's), one search and matches of 6 bytes or more
+# (shorter ones cost more than the digits they replace) gives 1.42 MB in 0.16 s, against 1.47-1.54
+# MB with 2**15-2**17 entries and the optimal parsers' 1.37-1.51 MB in 1.8-2.9 s. A reader
+# decompresses it as fast as level 1. lz4 gives more than twice the bytes.
+# The chunk size hardly changes bytes or time (1, 4, 16 MiB within 3 %), but a player reads
 # and decompresses a whole chunk for any message in it: 1 MiB keeps Foxglove's seeks and plot
 # loading cheap.
-ZSTD_LEVEL = 1
+ZSTD_PARAMETERS = dict(window_log=20, chain_log=12, hash_log=13, search_log=1, min_match=6,
+                       target_length=16, strategy=5)   # 5: zstd's lazy2
 DEFAULT_CHUNK_SIZE = 1 << 20
 
 
@@ -138,7 +159,7 @@ class McapWriter:
     """
 
     def __init__(self, f, *, compression: str = "zstd", chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 zstd_level: int = ZSTD_LEVEL, chunk_crc: bool = False):
+                 zstd_level: int | None = None, chunk_crc: bool = False):
         if compression not in COMPRESSIONS:
             raise ValueError(f"compression must be one of {list(COMPRESSIONS)}, got {compression!r}")
         self._f = f
@@ -149,8 +170,11 @@ class McapWriter:
         if compression == "zstd":
             import zstandard
 
-            # one compressor per call: a ZstdCompressor must not be shared between threads
-            self._compress = lambda data: zstandard.ZstdCompressor(level=zstd_level).compress(data)
+            # zstd_level None: ZSTD_PARAMETERS; one compressor per call: a ZstdCompressor must
+            # not be shared between threads
+            params = (zstandard.ZstdCompressionParameters.from_level(zstd_level) if zstd_level is not None
+                      else zstandard.ZstdCompressionParameters(**ZSTD_PARAMETERS))
+            self._compress = lambda data: zstandard.ZstdCompressor(compression_params=params).compress(data)
         elif compression == "lz4":
             import lz4.frame
             self._compress = lz4.frame.compress
@@ -168,6 +192,10 @@ class McapWriter:
         self._pending: list[bytes] = []        # single messages not yet in a chunk
         self._pending_meta: list[tuple[int, int, int]] = []    # (offset, channel, log time)
         self._pending_size = 0
+        # Schema and channel records not yet written: they go first into the next chunk,
+        # compressed (the official SceneUpdate schema alone is 35 kB of text); the summary
+        # repeats them for the indexed readers.
+        self._head: list[bytes] = []
 
     def _write(self, data) -> None:
         self._f.write(data)
@@ -182,7 +210,7 @@ class McapWriter:
         rec = _record(_OP_SCHEMA, struct.pack("<H", sid) + _s(name) + _s(encoding)
                       + struct.pack("<I", len(data)) + data)
         self._schemas.append(rec)
-        self._write(rec)
+        self._head.append(rec)
         return sid
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
@@ -190,7 +218,7 @@ class McapWriter:
         rec = _record(_OP_CHANNEL, struct.pack("<HH", cid, schema_id) + _s(topic) + _s(message_encoding)
                       + _map({}))
         self._channels.append(rec)
-        self._write(rec)
+        self._head.append(rec)
         return cid
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
@@ -243,6 +271,11 @@ class McapWriter:
             start = int(offsets[a])
             stop = int(offsets[b]) if b < len(offsets) else total
             pieces.append((mv[start:stop], offsets[a:b] - start, channels[a:b], log_times[a:b]))
+        if self._head and pieces:
+            head = b"".join(self._head)
+            self._head = []
+            data, offs, chans, lts = pieces[0]
+            pieces[0] = (memoryview(head + bytes(data)), offs + len(head), chans, lts)
         # The chunks are compressed on both cores (zstd and lz4 release the GIL), written in order.
         if self.compression == "none":
             packed = [p[0] for p in pieces]
@@ -288,6 +321,9 @@ class McapWriter:
     def finish(self) -> None:
         """Flush the last chunk, write the data end, the summary and the footer."""
         self._flush_pending()
+        for rec in self._head:            # registered, but no message came after them
+            self._write(rec)
+        self._head = []
         self._write(_record(_OP_DATA_END, struct.pack("<I", 0)))
         summary_start = self._pos
         counts = b"".join(struct.pack("<HQ", c, n) for c, n in sorted(self._channel_counts.items()))

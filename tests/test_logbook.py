@@ -18,8 +18,8 @@ import pytest
 from jsonschema.validators import validator_for
 
 from cycle_runner.logbook import (
-    RATES, SCENE_ROW_FIELDS, TOPIC_TABLE, TOPICS, CycleLog, encode_cycle, read_messages,
-    read_topic_counts, remove_stale_parts, schema_bytes, write_cycle,
+    CONTROLLER_FIELDS, DECIMALS, JOINT_FIELDS, RATES, SCENE_ROW_FIELDS, TOPIC_TABLE, TOPICS, CycleLog,
+    encode_cycle, read_messages, read_topic_counts, remove_stale_parts, schema_bytes, write_cycle,
 )
 from cycle_runner.record import SIGNALS, CycleRecord
 from cycle_runner.robot import ArmModel
@@ -102,8 +102,10 @@ OPTS = dict(link_transforms=stub_link_transforms, scene_rate_hz=50.0, )
 # 300 rows at 1 ms: numeric every row; scene rows 0, 20, ..., 280 and the last (299) = 16;
 # the constant scene entities (links, reference curve, magnified error) once; /log events: start, j2 on,
 # j2 off, j4 on, end = 5; the path's history at scene frames 0, 25, ... (0.5 s at 50 Hz) = 1.
+# /contact/force holds its runs of equal values (0, the push's plateau at rows 150-219, 0):
+# their first and last rows 0, 149, 150, 219, 220, 299 = 6.
 PER_RATE = {"numeric": 300, "scene": 16, "once": 1, "events": 5, "blocks": 1}
-EXPECTED = {t.name: PER_RATE[t.rate] for t in TOPIC_TABLE}
+EXPECTED = {t.name: PER_RATE[t.rate] for t in TOPIC_TABLE} | {"/contact/force": 6}
 FOXGLOVE_TOPICS = [t.name for t in TOPIC_TABLE if t.schema.startswith("foxglove.")]
 
 
@@ -144,7 +146,7 @@ def test_counts_exact(logged):
     path, _, stats, _ = logged
     assert read_topic_counts(path) == EXPECTED
     assert stats.counts == EXPECTED
-    assert stats.messages == sum(EXPECTED.values()) == 1589
+    assert stats.messages == sum(EXPECTED.values()) == 1295
 
 
 def test_early_stop_counts(tmp_path, arm):
@@ -155,8 +157,9 @@ def test_early_stop_counts(tmp_path, arm):
     counts = read_topic_counts(path)
     # scene rows 0..240 step 20 (13) + last row 249 = 14; links and reference curve once
     # /log: start, j2 on, j2 off, stopped early (j4 saturates only after step 250) = 4
+    # /contact/force: rows 0, 149, 150, 219, 220 and the last, 249 = 6
     per_rate = {"numeric": 250, "scene": 14, "once": 1, "events": 4, "blocks": 1}
-    assert counts == {t.name: per_rate[t.rate] for t in TOPIC_TABLE}
+    assert counts == {t.name: per_rate[t.rate] for t in TOPIC_TABLE} | {"/contact/force": 6}
     logs = [m[3] for m in read_messages(path, ["/log"])]
     assert logs[-1]["level"] == 3
     assert logs[-1]["message"].startswith("cycle 3 stopped early: 250 of 400 steps")
@@ -449,9 +452,9 @@ def test_non_finite_values_become_null(tmp_path, arm):
         raw = [(c.topic, json.loads(m.data, parse_constant=strict)) for _, c, m in make_reader(f).iter_messages()]
     js = [d for t, d in raw if t == "/joint_states"]
     # left out (Foxglove 1.48 cannot read a nullable number type), the rest of the joint kept
-    assert "position" not in js[10]["joints"][2] and "error" not in js[10]["joints"][2]
-    assert js[10]["joints"][2]["velocity"] == pytest.approx(rec.dq[10, 2], rel=1e-8)
-    assert js[10]["joints"][1]["position"] == pytest.approx(rec.q[10, 1], rel=1e-8)
+    assert "position" not in js[10]["joints"][2] and "error_mrad" not in js[10]["joints"][2]
+    assert js[10]["joints"][2]["velocity"] == round(rec.dq[10, 2], DECIMALS["rad/s"])
+    assert js[10]["joints"][1]["position"] == round(rec.q[10, 1], DECIMALS["rad"])
     assert all("position" in j for j in js[9]["joints"])
     with open(path, "rb") as f:
         schema = {s.name: json.loads(s.data) for s in make_reader(f).get_summary().schemas.values()}
@@ -469,7 +472,7 @@ def test_typescript_reader_agrees(logged):
     assert res["indexed"] == py
     assert res["stream"] == py
     assert res["statistics"] == py
-    assert res["messages"] == 1589
+    assert res["messages"] == 1295
     assert res["json_errors"] == 0
     assert res["schemas"]["/tf"] == ["foxglove.FrameTransforms", "jsonschema", "json"]
     assert sorted(res["metadata"]) == ["cycle", "fmus", "logbook", "scenario"]
@@ -713,7 +716,7 @@ def test_second_cycle_reuses_the_block_and_writes_the_same_messages(tmp_path, ar
     b, c = list(read_messages(tmp_path / "b.mcap")), list(read_messages(tmp_path / "c.mcap"))
     assert b == c and sum(1 for m in b if m[0] == "/joint_states") == 300
     ctl = [m[3] for m in b if m[0] == "/controller"]
-    assert ctl[10]["joints"][2]["adaptive_gain"] == pytest.approx(second.adaptive_gain[10, 2], rel=1e-8)
+    assert ctl[10]["joints"][2]["adaptive_gain"] == round(second.adaptive_gain[10, 2], DECIMALS["gain"])
     assert ctl[110]["joints"][1]["saturated"] is False       # saturated in the first record
 
 
@@ -733,11 +736,23 @@ def test_many_chunks_read_alike_by_both_readers(tmp_path, arm):
     assert res["json_errors"] == 0
 
 
-def test_a_vector_topic_is_one_table_line(tmp_path, arm, monkeypatch):
-    """A 3-vector record field logged by one Topic line (vector_encoder): every numeric row,
+def test_held_runs_keep_the_ends_of_each_run_of_equal_values():
+    from cycle_runner.json_columns import Columns
+    sec, nsec = np.zeros(9, np.int64), np.arange(9) * 1_000_000     # the stamps never count
+    x = np.array([0.0, 0.0, 0.0, 1.0, 1.0004, 1.0, np.nan, np.nan, 2.0])
+    from cycle_runner import logbook
+    keep = logbook.held_runs(Columns('{"s":%s,"n":%s,"x":%s}', [sec, nsec, x], (None, None, 3)))
+    # 1.0004 is 1.000 at the resolution; a non-finite value equals nothing
+    assert keep.tolist() == [True, False, True, True, False, True, True, True, True]
+    short = Columns('{"s":%s,"n":%s,"x":%s}', [sec[:2], nsec[:2], x[:2]], (None, None, 3))
+    assert logbook.held_runs(short).tolist() == [True, True]      # two messages: both ends
+
+
+def test_a_force_topic_is_one_table_line(tmp_path, arm, monkeypatch):
+    """A 3-vector force field logged by one Topic line (force_encoder): every numeric row,
     its norm, the project schema validating it, read back by both readers."""
     from cycle_runner import logbook
-    line = logbook.Topic("/contact/force_again", "cycle_runner.Vector3", logbook.vector_encoder("F_contact"),
+    line = logbook.Topic("/contact/force_again", "cycle_runner.ContactForce", logbook.force_encoder("F_contact"),
                          ("t", "F_contact"), "numeric")
     monkeypatch.setattr(logbook, "TOPIC_TABLE", logbook.TOPIC_TABLE + (line,))
     rec = make_record(arm)
@@ -745,15 +760,106 @@ def test_a_vector_topic_is_one_table_line(tmp_path, arm, monkeypatch):
     with CycleLog(path) as log:
         write_cycle(log, rec, arm, 1, ORIGIN, **OPTS)
     msgs = [m for m in read_messages(path, ["/contact/force_again"])]
-    assert len(msgs) == 300 and msgs[0][1] == "cycle_runner.Vector3"
-    schema = json.loads(schema_bytes("cycle_runner.Vector3"))
+    assert len(msgs) == 300 and msgs[0][1] == "cycle_runner.ContactForce"
+    schema = json.loads(schema_bytes("cycle_runner.ContactForce"))
     validator = validator_for(schema)(schema)
     for k in (0, 160, 299):
         d = msgs[k][3]
         assert list(validator.iter_errors(d)) == []
-        assert [d["vector"][a] for a in "xyz"] == pytest.approx(rec.F_contact[k].tolist(), rel=1e-8)
-        assert d["norm"] == pytest.approx(float(np.linalg.norm(rec.F_contact[k])), rel=1e-8)
+        assert [d["force"][a] for a in "xyz"] == rec.F_contact[k].tolist()      # whole newtons here
+        assert d["norm"] == round(float(np.linalg.norm(rec.F_contact[k])), DECIMALS["N"])
     assert node_counts(path)["indexed"]["/contact/force_again"] == 300
+    with pytest.raises(ValueError, match="record field q has shape"):
+        logbook.force_encoder("q")(logbook.cycle_frame(rec, arm, 1, ORIGIN, **OPTS))
+
+
+def _expected_numbers(rec, rows):
+    """Per numeric topic, (message path -> (record values at rows, unit)): what the log holds."""
+    e = rec.q[rows] - rec.q_ref[rows]
+    joint = {"error_mrad": 1e3 * e}
+    out = {"/joint_states": {"energy": (rec.energy[rows], "J")}, "/controller": {}}
+    for j in range(rec.ndof):
+        for key, attr, unit in JOINT_FIELDS:
+            out["/joint_states"][f"joints.{j}.{key}"] = ((joint[key] if key in joint else getattr(rec, attr)[rows])[:, j], unit)
+        for key, attr, unit in CONTROLLER_FIELDS:
+            out["/controller"][f"joints.{j}.{key}"] = (getattr(rec, attr)[rows][:, j], unit)
+    err_mm = 1e3 * (rec.tool[rows] - rec.tool_ref[rows])
+    out["/tool/error"] = {"norm_mm": (np.linalg.norm(err_mm, axis=1), "mm")}
+    for i, a in enumerate("xyz"):
+        out["/tool/error"][f"actual.{a}"] = (rec.tool[rows][:, i], "m")
+        out["/tool/error"][f"error_mm.{a}"] = (err_mm[:, i], "mm")
+    for topic, attr in (("/contact/force", "F_contact"), ("/contact/force_estimate", "F_hat")):
+        f = getattr(rec, attr)[rows]
+        out[topic] = {"norm": (np.linalg.norm(f, axis=1), "N")}
+        out[topic].update({f"force.{a}": (f[:, i], "N") for i, a in enumerate("xyz")})
+    return out
+
+
+def _get(msg, path):
+    for k in path.split("."):
+        msg = msg[int(k)] if isinstance(msg, list) else msg[k]
+    return msg
+
+
+def test_numbers_are_the_record_at_the_stated_resolution(logged, arm):
+    """Every number of the numeric topics is its record value rounded to the log's resolution
+    (DECIMALS of its unit): within half a unit of the last decimal, and no more decimals written.
+    Where a topic leaves rows out (held runs), the messages either side of the gap are equal and
+    hold the record's value at every row between: the straight line a plot draws is the record."""
+    _, rec, _, msgs = logged
+    rec.F_hat[:] = 0.0        # the fixture's record has no estimate: its zeros
+    by_topic, rows_of = {}, {}
+    for topic, _, log_time, data in msgs:
+        by_topic.setdefault(topic, []).append(data)
+        rows_of.setdefault(topic, []).append(round((log_time - ORIGIN) / 1e6))
+    all_rows = np.arange(rec.rows)
+    expected = _expected_numbers(rec, all_rows)
+    assert set(expected) == {t.name for t in TOPIC_TABLE if t.rate == "numeric"}
+    assert rows_of["/contact/force"] == [0, 149, 150, 219, 220, 299]
+    checked = 0
+    for topic, fields in expected.items():
+        got, rows = by_topic[topic], np.array(rows_of[topic])
+        assert rows[0] == 0 and rows[-1] == rec.rows - 1 and (np.diff(rows) > 0).all(), topic
+        gaps = np.flatnonzero(np.diff(rows) > 1)
+        assert len(got) == rec.rows - int((np.diff(rows) - 1).sum())
+        for path, (values, unit) in fields.items():
+            d = DECIMALS[unit]
+            logged_values = np.array([_get(m, path) for m in got])
+            assert np.array_equal(logged_values[gaps], logged_values[gaps + 1]), (topic, path)
+            held = logged_values[np.searchsorted(rows, all_rows, "right") - 1]
+            assert np.abs(held - values).max() <= 0.5 * 10.0 ** -d * (1 + 1e-6) + 1e-12, (topic, path)
+            assert np.array_equal(np.round(logged_values, d), logged_values), (topic, path)
+            checked += len(got)
+    # every number of the numeric messages is one of those (none unchecked, no duplicate unit)
+    def count(m):
+        return sum(count(v) for v in m.values()) if isinstance(m, dict) else (
+            sum(count(v) for v in m) if isinstance(m, list) else int(isinstance(m, float) or type(m) is int))
+    numbers = sum(count({k: v for k, v in m.items() if k != "timestamp"}) for t in expected for m in by_topic[t])
+    assert checked == numbers == rec.rows * (1 + 4 * 9 + 4 * 5 + 7 + 4) + 6 * 4
+
+
+def test_fixed_point_columns_write_their_decimals():
+    from cycle_runner.json_columns import Columns, render, render_all
+    x = np.array([0.0, -0.0, 1.5, -1.5, -4e-5, -6e-5, 123.456789, -99.99999, 0.25, np.nan, 1e20])
+    cols = Columns('{"v":%s}', [x], (4,))
+    fixed, fits = render(cols)
+    assert fits.tolist() == [True] * 9 + [False, False]
+    assert [bytes(r).decode() for r in fixed[:9]] == [
+        '{"v":   0.0000}', '{"v":   0.0000}', '{"v":   1.5000}', '{"v":  -1.5000}', '{"v":   0.0000}',
+        '{"v":  -0.0001}', '{"v": 123.4568}', '{"v":-100.0000}', '{"v":   0.2500}']
+    out = render_all(cols)
+    assert out[9] == b"{}" and json.loads(out[10]) == {"v": 1e20}
+    assert render_all(Columns("[%s,%s]", [np.array([2.0, -3.0]), np.array([-1e-9, 7.0])], (0, 2))) == [
+        b"[ 2,0.00]", b"[-3,7.00]"]      # a sign column only where a value is negative
+    with pytest.raises(ValueError, match="only float columns take decimals"):
+        Columns("[%s]", [np.arange(3)], (2,))
+
+
+def test_the_readme_states_the_log_resolution():
+    """README's resolution table is logbook.DECIMALS, unit for unit."""
+    text = (ROOT / "README.md").read_text()
+    table = dict(re.findall(r"^\| [^|]+ \| `([^`]+)` \| 1e-(\d+) \|$", text, re.M))
+    assert {u: int(d) for u, d in table.items()} == DECIMALS
 
 
 def test_the_shipped_camera_frames_the_default_curve():
