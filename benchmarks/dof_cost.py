@@ -48,10 +48,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from cycle_runner.cosim import CoSimulation, FMUInstance
-from cycle_runner.fmu_parameters import controller_parameters, plant_parameters
+from cycle_runner.fmu_parameters import controller_parameters, generic_gains, plant_parameters
 from cycle_runner.fmus import build_fmu
 from cycle_runner.robot import ArmModel
-from cycle_runner.variables import LAWS
+from cycle_runner.variables import LAWS, push_observer_variables
 
 H = 1e-3
 SUBSTEPS = 4
@@ -98,6 +98,23 @@ def joint_reference(n: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
     arg = w * (np.arange(steps) * H)[:, None] + phase
     q = q0 - AMPLITUDE * np.sin(phase) + AMPLITUDE * np.sin(arg)  # q_ref(0) = q0
     return q0, np.hstack([q, AMPLITUDE * w * np.cos(arg), -AMPLITUDE * w**2 * np.sin(arg)])
+
+
+def parameters(arm: ArmModel, q0: np.ndarray) -> tuple[dict[str, object], dict[str, object]]:
+    """(plant, controller) parameters of the benchmark's loop, every parameter it relies on
+    set (as fmu_parameters.scenario_parameters does for runs): the FMUs' start values are a
+    working arm's (the 4-joint one the paper's arm with its push observer on), which this
+    generic arm must not inherit. The plant: the arm at rest at q0, no disturbance, the
+    0.25 ms internal step bound; the controller: SMC with SMC_GAINS, every other gain at its
+    declared default, the push observer off (its declared defaults)."""
+    n = arm.ndof
+    plant = plant_parameters(arm, q0, substeps=SUBSTEPS, torque_error_amplitude=0.0)
+    plant.update({"max_internal_step": H / SUBSTEPS, "torque_error_phase": 0.0})
+    push = {v.name: (v.scalar_starts() if v.shape else v.start) for v in push_observer_variables(n)
+            if v.name != "stiffness"}
+    push.update({"contact_link": plant["contact_link"], "contact_point": plant["contact_point"]})
+    ctrl = controller_parameters(arm, LAWS["smc"], {**generic_gains(n), **SMC_GAINS}, push)
+    return plant, ctrl
 
 
 @dataclass
@@ -161,8 +178,9 @@ def measure(n: int, rigid: bool, steps: int, repeats: int) -> Row:
     plant = FMUInstance(build_fmu("plant", n), f"plant{n}")
     ctrl = FMUInstance(build_fmu("controller", n), f"ctrl{n}")
     plant.slave.setDebugLogging(True, [])
-    plant.set_parameters(plant_parameters(arm, q0, substeps=SUBSTEPS, torque_error_amplitude=0.0))
-    ctrl.set_parameters(controller_parameters(arm, LAWS["smc"], SMC_GAINS))
+    p_params, c_params = parameters(arm, q0)
+    plant.set_parameters(p_params)
+    ctrl.set_parameters(c_params)
     sim = CoSimulation(ctrl, plant, H)
     sim.initialize(ref[0])
     plant.slave.setDebugLogging(False, [])
@@ -195,10 +213,11 @@ def plant_only(n: int, steps: int) -> None:
     """The plant's doStep, `steps` times from its start state (the --callgrind inner run)."""
     arm = generic_arm(n, False)
     q0, ref = joint_reference(n, 2)
+    p_params, c_params = parameters(arm, q0)
     plant = FMUInstance(build_fmu("plant", n), f"plant{n}")
-    plant.set_parameters(plant_parameters(arm, q0, substeps=SUBSTEPS, torque_error_amplitude=0.0))
+    plant.set_parameters(p_params)
     ctrl = FMUInstance(build_fmu("controller", n), f"ctrl{n}")
-    ctrl.set_parameters(controller_parameters(arm, LAWS["smc"], SMC_GAINS))
+    ctrl.set_parameters(c_params)
     sim = CoSimulation(ctrl, plant, H)
     sim.initialize(ref[0])
     comp, step = plant.component, plant.c_do_step
