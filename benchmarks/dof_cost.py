@@ -48,10 +48,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from cycle_runner.cosim import CoSimulation, FMUInstance
-from cycle_runner.fmu_parameters import controller_parameters, generic_gains, plant_parameters
+from cycle_runner.fmu_parameters import controller_parameters, plant_parameters
 from cycle_runner.fmus import build_fmu
 from cycle_runner.robot import ArmModel
-from cycle_runner.variables import LAWS, push_observer_variables
+from cycle_runner.variables import LAWS
 
 H = 1e-3
 SUBSTEPS = 4
@@ -61,6 +61,8 @@ PERIOD = 2.0         # s
 # the time other processes hold the CPU, and the figures would measure the load.
 CLOCK = time.process_time
 SMC_GAINS = {"smc_k": 8.0, "smc_phi": 0.005, "lambda": 5.0}
+# The commit before the plant's articulated-body algorithm (mass matrix + Cholesky per evaluation).
+BASELINE = "24b0f46"
 
 
 def _box(m: float, lx: float, ly: float, lz: float) -> list[float]:
@@ -110,11 +112,23 @@ def parameters(arm: ArmModel, q0: np.ndarray) -> tuple[dict[str, object], dict[s
     n = arm.ndof
     plant = plant_parameters(arm, q0, substeps=SUBSTEPS, torque_error_amplitude=0.0)
     plant.update({"max_internal_step": H / SUBSTEPS, "torque_error_phase": 0.0})
+    try:
+        from cycle_runner.fmu_parameters import generic_gains
+        from cycle_runner.variables import push_observer_variables
+    except ImportError:  # a baseline tree from before working arms: its start values are these
+        return plant, controller_parameters(arm, LAWS["smc"], SMC_GAINS)
     push = {v.name: (v.scalar_starts() if v.shape else v.start) for v in push_observer_variables(n)
             if v.name != "stiffness"}
     push.update({"contact_link": plant["contact_link"], "contact_point": plant["contact_point"]})
     ctrl = controller_parameters(arm, LAWS["smc"], {**generic_gains(n), **SMC_GAINS}, push)
     return plant, ctrl
+
+
+def known(inst: FMUInstance, values: dict[str, object]) -> dict[str, object]:
+    """The values of `values` that name a variable of inst's FMU (a baseline tree's plant
+    may lack one the benchmark sets)."""
+    names = {v.name for v in inst.built.model.variables}
+    return {k: v for k, v in values.items() if k in names}
 
 
 @dataclass
@@ -179,8 +193,8 @@ def measure(n: int, rigid: bool, steps: int, repeats: int) -> Row:
     ctrl = FMUInstance(build_fmu("controller", n), f"ctrl{n}")
     plant.slave.setDebugLogging(True, [])
     p_params, c_params = parameters(arm, q0)
-    plant.set_parameters(p_params)
-    ctrl.set_parameters(c_params)
+    plant.set_parameters(known(plant, p_params))
+    ctrl.set_parameters(known(ctrl, c_params))
     sim = CoSimulation(ctrl, plant, H)
     sim.initialize(ref[0])
     plant.slave.setDebugLogging(False, [])
@@ -209,42 +223,125 @@ def measure(n: int, rigid: bool, steps: int, repeats: int) -> Row:
     return Row(n, rigid, t_master * us, t_plant * us, t_ctrl * us, t_floor * us, 4 * internal, error)
 
 
-def plant_only(n: int, steps: int) -> None:
-    """The plant's doStep, `steps` times from its start state (the --callgrind inner run)."""
+# callgrind's client requests: counts zeroed before the loop, dumped after it
+MARKS = ("#include <valgrind/callgrind.h>\nvoid dof_cost_loop_start(void) { CALLGRIND_ZERO_STATS; }\n"
+         "void dof_cost_loop_end(void) { CALLGRIND_DUMP_STATS; }\n")
+
+
+def loop_only(n: int, steps: int, marks: str) -> None:
+    """The --callgrind inner run: from the start state, the master's loop, then the plant's and
+    the controller's doStep alone (as time_do_step runs them), each for `steps` and for
+    2 `steps` steps. The two functions of the library `marks` (MARKS), called through ctypes
+    just before and after each, zero callgrind's counts and dump them: six dumps, whose
+    differences are the per-step counts without the fixed cost of a run's setup."""
+    import ctypes
+    lib = ctypes.CDLL(marks)
     arm = generic_arm(n, False)
-    q0, ref = joint_reference(n, 2)
+    q0, ref = joint_reference(n, 2 * steps)
     p_params, c_params = parameters(arm, q0)
     plant = FMUInstance(build_fmu("plant", n), f"plant{n}")
-    plant.set_parameters(p_params)
+    plant.set_parameters(known(plant, p_params))
     ctrl = FMUInstance(build_fmu("controller", n), f"ctrl{n}")
-    ctrl.set_parameters(c_params)
+    ctrl.set_parameters(known(ctrl, c_params))
     sim = CoSimulation(ctrl, plant, H)
     sim.initialize(ref[0])
-    comp, step = plant.component, plant.c_do_step
-    for k in range(steps):
-        step(comp, k * H, H, 1)
+    pb, cb = sim.allocate(2 * steps)
+    force = np.zeros((2 * steps, 3))
+    start = sim.save_state()
+    for k in (steps, 2 * steps):
+        sim.restore_state(start)
+        lib.dof_cost_loop_start()
+        sim.run(ref[:k], force[:k], pb, cb, restore_plant=False)
+        lib.dof_cost_loop_end()
+    for inst, state in ((plant, start[1]), (ctrl, start[0])):
+        comp, step = inst.component, inst.c_do_step
+        for k in (steps, 2 * steps):
+            inst.set_state(state)
+            lib.dof_cost_loop_start()
+            for j in range(k):
+                step(comp, j * H, H, 1)
+            lib.dof_cost_loop_end()
     sim.free()
 
 
-def callgrind_instructions(n: int, steps: int) -> float:
-    """Instructions per plant doStep (n elastic joints), counted by callgrind."""
+@dataclass
+class Counts:
+    """Instructions per step (callgrind): the master's macro-step, the plant's and the
+    controller's doStep alone (each with its Python loop and ctypes call, as timed)."""
+    master: float
+    plant: float
+    ctrl: float
+
+
+def callgrind_instructions(n: int, steps: int, tree: str | None) -> Counts:
+    """Instructions per step with n elastic joints, counted by callgrind (loop_only), the
+    cycle_runner of `tree` (None: this one)."""
     import subprocess
     import sys
     import tempfile
-    build_fmu("plant", n), build_fmu("controller", n)          # built outside valgrind
+    env = dict(os.environ)
+    if tree:
+        env["PYTHONPATH"] = tree
+    # built outside valgrind
+    subprocess.run([sys.executable, __file__, "--build-only", str(n)], check=True, env=env,
+                   cwd=tree or None, capture_output=True)
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "cg.out")
-        subprocess.run(["valgrind", "--tool=callgrind", "--toggle-collect=model_do_step",
-                        f"--callgrind-out-file={out}", sys.executable, __file__, "--plant-only", str(n),
-                        "--steps", str(steps)], check=True, capture_output=True)
-        text = open(out).read()
-    total = re.search(r"^(?:summary|totals):\s+(\d+)", text, re.M)
-    return int(total.group(1)) / steps
+        marks = os.path.join(tmp, "marks.so")
+        subprocess.run(["cc", "-shared", "-fPIC", "-O0", "-x", "c", "-", "-o", marks], input=MARKS.encode(),
+                       check=True)
+        subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable,
+                        __file__, "--loop-only", str(n), "--marks", marks, "--steps", str(steps)],
+                       check=True, capture_output=True, env=env, cwd=tree or None)
+        counts = []
+        for k in range(1, 7):
+            text = open(f"{out}.{k}").read()
+            counts.append(int(re.search(r"^summary:\s+(\d+)", text, re.M).group(1)))
+    per_step = [(counts[2 * j + 1] - counts[2 * j]) / steps for j in range(3)]
+    return Counts(*per_step)
+
+
+def baseline_tree(rev: str, tmp: str) -> str:
+    """The repository at `rev` (git archive) unpacked in tmp: its cycle_runner and fmu/."""
+    import subprocess
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    archive = subprocess.run(["git", "-C", root, "archive", rev], check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
+    return tmp
+
+
+def measure_in(tree: str, n: int, steps: int, repeats: int) -> Row:
+    """measure(n, elastic) run with the cycle_runner (and FMU sources) of `tree`, in a
+    subprocess pinned as this one is."""
+    import json
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, __file__, "--row", str(n), "--steps", str(steps),
+                          "--repeats", str(repeats)], check=True, capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": tree}, cwd=tree).stdout
+    return Row(**json.loads(out.strip().splitlines()[-1]))
 
 
 def slope(x: np.ndarray, y: np.ndarray) -> float:
     """Least-squares slope of y against x."""
     return float(np.polyfit(x, y, 1)[0])
+
+
+def print_rows(title: str, rows: list[Row], dofs: list[int]) -> tuple[float, float, float]:
+    """The table of one plant variant; returns the slopes (master, plant, ctrl), us a joint."""
+    print(f"\n{title}")
+    print(f"{'n':>3} {'master':>9} {'plant':>9} {'ctrl':>9} {'floor':>9} {'own':>9} {'evals':>6} "
+          f"{'max|q-q_ref|':>13}")
+    for r in rows:
+        own = r.master - r.plant - r.ctrl - r.floor
+        print(f"{r.ndof:>3} {r.master:>9.2f} {r.plant:>9.2f} {r.ctrl:>9.2f} {r.floor:>9.2f} {own:>9.2f} "
+              f"{r.evals:>6} {r.error:>13.4f}")
+    x = np.array(dofs, float)
+    slopes = tuple(slope(x, np.array([getattr(r, k) for r in rows])) for k in ("master", "plant", "ctrl"))
+    if len(rows) > 1:
+        print(f"{'us/joint':>9}{slopes[0]:>7.2f}{slopes[1]:>10.2f}{slopes[2]:>10.2f}"
+              f"   (least-squares slope, n = {dofs[0]}..{dofs[-1]})")
+    return slopes
 
 
 def main() -> None:
@@ -253,40 +350,64 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=15, help="timed runs; the best is printed")
     ap.add_argument("--dofs", type=int, nargs="+", default=[2, 4, 6, 7], help="numbers of joints")
     ap.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU")
+    ap.add_argument("--baseline", default=BASELINE,
+                    help=f"git revision whose plant and controller are measured beside these (elastic; "
+                         f"default {BASELINE}, the commit before the articulated-body algorithm; "
+                         f"'none': skip)")
     ap.add_argument("--callgrind", action="store_true",
-                    help="also count the plant doStep's instructions under valgrind (slow: ~1 min a DOF)")
-    ap.add_argument("--plant-only", type=int, help=argparse.SUPPRESS)
+                    help="also count instructions per macro-step under valgrind (slow: ~1 min a DOF)")
+    ap.add_argument("--loop-only", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--build-only", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--marks", help=argparse.SUPPRESS)
+    ap.add_argument("--row", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
-    if args.plant_only:
-        plant_only(args.plant_only, args.steps)
+    if args.loop_only:
+        loop_only(args.loop_only, args.steps, args.marks)
+        return
+    if args.build_only:
+        build_fmu("plant", args.build_only), build_fmu("controller", args.build_only)
         return
     if not args.no_pin:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    if args.row:
+        import json
+        from dataclasses import asdict
+        print(json.dumps(asdict(measure(args.row, False, args.steps, args.repeats))))
+        return
+    import tempfile
     dofs = sorted(set(args.dofs))
     print(f"joint-space SMC scenario, h = 1 ms, {SUBSTEPS} substeps, {args.steps} steps, "
-          f"best of {args.repeats}: microseconds per step")
-    for rigid in (False, True):
-        rows = [measure(n, rigid, args.steps, args.repeats) for n in dofs]
-        print(f"\n{'rigid' if rigid else 'elastic'} joints")
-        print(f"{'n':>3} {'master':>9} {'plant':>9} {'ctrl':>9} {'floor':>9} {'own':>9} {'evals':>6} "
-              f"{'max|q-q_ref|':>13}")
-        for r in rows:
-            own = r.master - r.plant - r.ctrl - r.floor
-            print(f"{r.ndof:>3} {r.master:>9.2f} {r.plant:>9.2f} {r.ctrl:>9.2f} {r.floor:>9.2f} {own:>9.2f} "
-                  f"{r.evals:>6} {r.error:>13.4f}")
-        if len(rows) > 1:
+          f"best of {args.repeats}: microseconds per step (CPU time); load average "
+          + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = baseline_tree(args.baseline, tmp) if args.baseline != "none" else None
+        # this tree's elastic rows and the baseline's alternate, n by n, so that both see the
+        # same load
+        rows, base = [], []
+        for n in dofs:
+            rows.append(measure(n, False, args.steps, args.repeats))
+            if tree:
+                base.append(measure_in(tree, n, args.steps, args.repeats))
+        s_new = print_rows("elastic joints", rows, dofs)
+        if tree:
+            s_old = print_rows(f"elastic joints, baseline {args.baseline}", base, dofs)
+            print(f"per-joint slope, this / baseline: master {s_new[0] / s_old[0]:.2f}, "
+                  f"plant {s_new[1] / s_old[1]:.2f}, ctrl {s_new[2] / s_old[2]:.2f}")
+        print_rows("rigid joints", [measure(n, True, args.steps, args.repeats) for n in dofs], dofs)
+        if args.callgrind:
+            cg_steps = 200
             x = np.array(dofs, float)
-            print(f"{'us/joint':>9}"
-                  f"{slope(x, np.array([r.master for r in rows])):>7.2f}"
-                  f"{slope(x, np.array([r.plant for r in rows])):>10.2f}"
-                  f"{slope(x, np.array([r.ctrl for r in rows])):>10.2f}"
-                  f"   (least-squares slope, n = {dofs[0]}..{dofs[-1]})")
-    if args.callgrind:
-        cg_steps = 200
-        ir = [callgrind_instructions(n, cg_steps) for n in dofs]
-        print(f"\nplant doStep, elastic joints, instructions (callgrind, {cg_steps} steps): "
-              + ", ".join(f"{n}: {x:,.0f}" for n, x in zip(dofs, ir))
-              + f"; slope {slope(np.array(dofs, float), np.array(ir)):,.0f} a joint")
+            for name, root in (("this tree", None), (f"baseline {args.baseline}", tree)):
+                if name != "this tree" and not tree:
+                    continue
+                counts = [callgrind_instructions(n, cg_steps, root) for n in dofs]
+                print(f"\ninstructions per macro-step, elastic joints, {name} (callgrind, {cg_steps} steps)")
+                print(f"{'n':>3} {'master':>10} {'plant':>10} {'ctrl':>10} {'own':>10}")
+                for n, c in zip(dofs, counts):
+                    print(f"{n:>3} {c.master:>10,.0f} {c.plant:>10,.0f} {c.ctrl:>10,.0f} "
+                          f"{c.master - c.plant - c.ctrl:>10,.0f}")
+                print(f"{'slope':>5}" + "".join(f"{slope(x, np.array([getattr(c, k) for c in counts])):>11,.0f}"
+                                        for k in ("master", "plant", "ctrl")) + "   a joint")
 
 
 if __name__ == "__main__":

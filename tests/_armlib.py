@@ -82,7 +82,7 @@ class CArm:
         class ArmParams(ctypes.Structure):
             _fields_ = [("a", D * n), ("alpha", D * n), ("d", D * n), ("offset", D * n),
                         ("mass", D * n), ("com", (D * 3) * n), ("inertia", (D * 6) * n),
-                        ("gravity", D * 3)]
+                        ("gravity", D * 3), ("cos_alpha", D * n), ("sin_alpha", D * n)]
 
         p = ArmParams()
         for name in ("a", "alpha", "d", "offset", "mass"):
@@ -93,6 +93,7 @@ class CArm:
         p.gravity[:] = [float(x) for x in spec.gravity]
         self.params = p
         self.lib = ctypes.CDLL(str(lib_path))
+        self.lib.arm_prepare(ctypes.byref(p))  # the fields derived from alpha
         self.lib.arm_kinetic_energy.restype = D
         self.lib.arm_potential_energy.restype = D
         self.lib.arm_cholesky.restype = ctypes.c_int

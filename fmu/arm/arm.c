@@ -97,13 +97,22 @@ static void joint_axis(const double T[NDOF][4][4], int i, double z[3], double o[
  *   [ c  -s ca   s sa   a c ]
  *   [ s   c ca  -c sa   a s ]
  *   [ 0    sa     ca     d  ]                                              */
-static void dh_transform(double a, double alpha, double d, double theta, double A[4][4])
+static void dh_transform(double a, double ca, double sa, double d, double theta, double A[4][4])
 {
-    const double c = cos(theta), s = sin(theta), ca = cos(alpha), sa = sin(alpha);
+    const double c = cos(theta), s = sin(theta);
     A[0][0] = c;   A[0][1] = -s * ca; A[0][2] = s * sa;  A[0][3] = a * c;
     A[1][0] = s;   A[1][1] = c * ca;  A[1][2] = -c * sa; A[1][3] = a * s;
     A[2][0] = 0.0; A[2][1] = sa;      A[2][2] = ca;      A[2][3] = d;
     A[3][0] = 0.0; A[3][1] = 0.0;     A[3][2] = 0.0;     A[3][3] = 1.0;
+}
+
+void arm_prepare(ArmParams *arm)
+{
+    int i;
+    for (i = 0; i < NDOF; i++) {
+        arm->cos_alpha[i] = cos(arm->alpha[i]);
+        arm->sin_alpha[i] = sin(arm->alpha[i]);
+    }
 }
 
 /* ---- modified (Craig) DH, rewritten as the standard chain (see arm.h) ---- */
@@ -151,6 +160,7 @@ void arm_from_modified_dh(ArmParams *arm)
         arm->a[i] = i + 1 < NDOF ? arm->a[i + 1] : 0.0;
         arm->alpha[i] = i + 1 < NDOF ? arm->alpha[i + 1] : 0.0;
     }
+    arm_prepare(arm);
 }
 
 void arm_point_from_modified_dh(const ArmParams *arm, int link, const double p[3],
@@ -166,7 +176,7 @@ void arm_forward_kinematics(const ArmParams *arm, const double q[NDOF],
     int i, r, c;
     for (i = 0; i < NDOF; i++) {
         double A[4][4];
-        dh_transform(arm->a[i], arm->alpha[i], arm->d[i], q[i] + arm->offset[i], A);
+        dh_transform(arm->a[i], arm->cos_alpha[i], arm->sin_alpha[i], arm->d[i], q[i] + arm->offset[i], A);
         if (i == 0) {
             for (r = 0; r < 4; r++)
                 for (c = 0; c < 4; c++)
@@ -352,26 +362,9 @@ void arm_mass_matrix(const ArmParams *arm, const double q[NDOF],
  * through the base origin; a force (n, f) has n the moment about the base origin.
  * Elements 0-2 are the angular part, 3-5 the linear part. */
 
-/* (w, v) x (w2, v2) = (w x w2, w x v2 + v x w2): the rate of a motion vector fixed in
- * a body moving with (w, v). */
-static inline void cross_motion(const double a[6], const double b[6], double c[6])
-{
-    double t[3];
-    cross3(a, b, c);
-    cross3(a, b + 3, c + 3);
-    cross3(a + 3, b, t);
-    c[3] += t[0]; c[4] += t[1]; c[5] += t[2];
-}
-
-/* (w, v) x* (n, f) = (w x n + v x f, w x f): the same for a force vector. */
-static inline void cross_force(const double a[6], const double b[6], double c[6])
-{
-    double t[3];
-    cross3(a, b, c);
-    cross3(a + 3, b + 3, t);
-    c[0] += t[0]; c[1] += t[1]; c[2] += t[2];
-    cross3(a, b + 3, c + 3);
-}
+/* Motion cross product (w, v) x (w2, v2) = (w x w2, w x v2 + v x w2), the rate of a motion
+ * vector fixed in a body moving with (w, v); force cross product (w, v) x* (n, f) =
+ * (w x n + v x f, w x f): the ABA below writes both out with cross3. */
 
 static inline double dot6(const double a[6], const double b[6])
 {
@@ -384,24 +377,6 @@ static inline void sym3_vec(const double S[6], const double x[3], double y[3])
     y[0] = S[0] * x[0] + S[3] * x[1] + S[4] * x[2];
     y[1] = S[3] * x[0] + S[1] * x[1] + S[5] * x[2];
     y[2] = S[4] * x[0] + S[5] * x[1] + S[2] * x[2];
-}
-
-/* S += s x x^T, S stored as in sym3_vec. */
-static inline void sym3_add_outer(double S[6], const double x[3], double s)
-{
-    S[0] += s * x[0] * x[0]; S[1] += s * x[1] * x[1]; S[2] += s * x[2] * x[2];
-    S[3] += s * x[0] * x[1]; S[4] += s * x[0] * x[2]; S[5] += s * x[1] * x[2];
-}
-
-/* W = R I R^T for a symmetric I (stored as in sym3_vec), R the rotation of T. */
-static void sym3_to_base(const double T[4][4], const double I[6], double W[6])
-{
-    double P[3][3]; /* P = R I, row r = I R_r (I symmetric) */
-    int r;
-    for (r = 0; r < 3; r++)
-        sym3_vec(I, T[r], P[r]);
-    W[0] = dot3(P[0], T[0]); W[1] = dot3(P[1], T[1]); W[2] = dot3(P[2], T[2]);
-    W[3] = dot3(P[0], T[1]); W[4] = dot3(P[0], T[2]); W[5] = dot3(P[1], T[2]);
 }
 
 /* A symmetric spatial (rigid or articulated-body) inertia [A B; B^T C], with A and C
@@ -427,18 +402,6 @@ static inline void inertia_apply(const SpatialInertia *I, const double x[6], dou
  *   I = [ Ic + m [c][c]^T   m [c] ]      [c][c]^T = |c|^2 1 - c c^T
  *       [ m [c]^T           m 1   ]
  * so that I (w, v) = (Ic w + c x p, p), p = m (v + w x c), the body's momentum. */
-static void rigid_inertia(double m, const double c[3], SpatialInertia *I)
-{
-    const double mcc = m * dot3(c, c);
-    int k;
-    sym3_add_outer(I->A, c, -m);
-    I->A[0] += mcc; I->A[1] += mcc; I->A[2] += mcc;
-    I->B[0][0] = 0.0;       I->B[0][1] = -m * c[2]; I->B[0][2] = m * c[1];
-    I->B[1][0] = m * c[2];  I->B[1][1] = 0.0;       I->B[1][2] = -m * c[0];
-    I->B[2][0] = -m * c[1]; I->B[2][1] = m * c[0];  I->B[2][2] = 0.0;
-    for (k = 0; k < 6; k++)
-        I->C[k] = k < 3 ? m : 0.0;
-}
 
 /* Featherstone's articulated-body algorithm (ibid., table 7.1) in base coordinates.
  * Joint i has the motion subspace S_i = (z, o x z) (axis z through o).
@@ -446,83 +409,141 @@ static void rigid_inertia(double m, const double c[3], SpatialInertia *I)
  *           IA_i = I_i,   pA_i = v_i x* I_i v_i - f_ext_i.
  * Inward:   U_i = IA_i S_i,   D_i = S_i . U_i + armature_i,   u_i = tau_i - S_i . pA_i,
  *           IA_{i-1} += IA_i - U_i U_i^T / D_i,
- *           pA_{i-1} += pA_i + (IA_i - U_i U_i^T / D_i) c_i + U_i u_i / D_i.
+ *           pA_{i-1} += pA_i + (IA_i - U_i U_i^T / D_i) c_i + U_i u_i / D_i
+ *                     = pA_i + IA_i c_i + U_i (u_i - U_i . c_i) / D_i.
  * Outward:  a' = a_{i-1} + c_i,   ddq_i = (u_i - U_i . a') / D_i,   a_i = a' + S_i ddq_i,
  * with a_0 = (0, -g_scale g): gravity enters as an acceleration of the base. The D_i are
  * the pivots of a factorisation of M + diag(armature): all positive iff it is positive
- * definite. */
+ * definite.
+ *
+ * One pass per recursion, no stored transforms: the outward pass carries the frame of
+ * link i-1 (R, o) and moves it by link i's DH row, R_i = R Rz(theta) Rx(alpha),
+ * o_i = o + R (a cos theta, a sin theta, d); the rigid body's I_i v_i is its momentum
+ * p = m (v + w x c) and (Ic w + c x p, p), without forming I_i times a vector. */
 int arm_forward_dynamics(const ArmParams *arm, const double q[NDOF], const double dq[NDOF],
                          const double tau[NDOF], const double armature[NDOF], double g_scale,
                          int link, const double p[3], const double F[3], double ddq[NDOF])
 {
-    double T[NDOF][4][4];
-    /* Link i's articulated inertia and bias force are at index i + 1; index 0 is the base,
-     * which receives link 1's contribution unused (one branch less, every index valid). */
-    SpatialInertia IA[NDOF + 1];
-    double pA[NDOF + 1][6];
-    double S[NDOF][6], c[NDOF][6], U[NDOF][6], D[NDOF], u[NDOF];
-    double v[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0}, a[6];
+    /* Link i's articulated inertia and bias force are at index i; the base, which would
+     * receive link 1's, is left out. */
+    SpatialInertia IA[NDOF];
+    double pA[NDOF][6];
+    double S[NDOF][6], c[NDOF][6], U[NDOF][6], invD[NDOF], u[NDOF];
+    double R[3][3] = {{1.0, 0.0, 0.0}, {0.0, 1.0, 0.0}, {0.0, 0.0, 1.0}}, o[3] = {0.0, 0.0, 0.0};
+    double w[3] = {0.0, 0.0, 0.0}, vl[3] = {0.0, 0.0, 0.0}, a[6];
     int i, r, k;
 
     if (F && (link < 1 || link > NDOF))
         return -1;
-    arm_forward_kinematics(arm, q, T);
     for (i = 0; i < NDOF; i++) {
-        double z[3], o[3], vj[6], com[3], h[6];
-        joint_axis(T, i, z, o);
-        S[i][0] = z[0]; S[i][1] = z[1]; S[i][2] = z[2];
-        cross3(o, z, S[i] + 3);
-        for (k = 0; k < 6; k++) {
-            vj[k] = S[i][k] * dq[i];
-            v[k] += vj[k];
-        }
-        cross_motion(v, vj, c[i]);
-        transform_point(T[i], arm->com[i], com);
-        sym3_to_base(T[i], arm->inertia[i], IA[i + 1].A);
-        rigid_inertia(arm->mass[i], com, &IA[i + 1]);
-        inertia_apply(&IA[i + 1], v, h);
-        cross_force(v, h, pA[i + 1]);
-    }
-    if (F) {
-        /* the force F at x is the spatial force (x x F, F) */
-        double x[3], n[3];
-        transform_point(T[link - 1], p, x);
-        cross3(x, F, n);
+        const double th = q[i] + arm->offset[i], ct = cos(th), st = sin(th);
+        const double ca = arm->cos_alpha[i], sa = arm->sin_alpha[i];
+        const double qd = dq[i], m = arm->mass[i];
+        const double *cl = arm->com[i];
+        double *s = S[i], *ci = c[i], *h = pA[i];
+        SpatialInertia *I = &IA[i];
+        double t[3], cb[3], mc[3], pl[3], ha[3], P[3][3], mcc;
+
+        /* S = (z, o x z), z the third column of R */
+        s[0] = R[0][2]; s[1] = R[1][2]; s[2] = R[2][2];
+        cross3(o, s, s + 3);
+        /* c = v_{i-1} x S dq (= v_i x S dq): (w x z, w x (o x z) + v x z) dq */
+        cross3(w, s, ci);
+        cross3(w, s + 3, ci + 3);
+        cross3(vl, s, t);
         for (k = 0; k < 3; k++) {
-            pA[link][k] -= n[k];
-            pA[link][k + 3] -= F[k];
+            ci[k] *= qd;
+            ci[k + 3] = (ci[k + 3] + t[k]) * qd;
+            w[k] += s[k] * qd;
+            vl[k] += s[k + 3] * qd;
+        }
+        /* frame i */
+        for (r = 0; r < 3; r++) {
+            const double x = R[r][0] * ct + R[r][1] * st, y = R[r][1] * ct - R[r][0] * st;
+            o[r] += arm->a[i] * x + arm->d[i] * R[r][2];
+            R[r][0] = x;
+            R[r][1] = ca * y + sa * R[r][2];
+            R[r][2] = ca * R[r][2] - sa * y;
+        }
+        /* the link's centre of mass cb, rotational inertia Ic = R I R^T (into I->A) */
+        for (r = 0; r < 3; r++) {
+            cb[r] = R[r][0] * cl[0] + R[r][1] * cl[1] + R[r][2] * cl[2] + o[r];
+            mc[r] = m * cb[r];
+            sym3_vec(arm->inertia[i], R[r], P[r]);
+        }
+        I->A[0] = dot3(P[0], R[0]); I->A[1] = dot3(P[1], R[1]); I->A[2] = dot3(P[2], R[2]);
+        I->A[3] = dot3(P[0], R[1]); I->A[4] = dot3(P[0], R[2]); I->A[5] = dot3(P[1], R[2]);
+        /* bias force v x* I v: momentum pl = m v + w x (m c), angular Ic w + c x pl */
+        cross3(w, mc, pl);
+        for (k = 0; k < 3; k++)
+            pl[k] += m * vl[k];
+        sym3_vec(I->A, w, ha);
+        cross3(cb, pl, t);
+        for (k = 0; k < 3; k++)
+            ha[k] += t[k];
+        cross3(w, ha, h);
+        cross3(vl, pl, t);
+        for (k = 0; k < 3; k++)
+            h[k] += t[k];
+        cross3(w, pl, h + 3);
+        /* the spatial inertia: A = Ic + m (|c|^2 1 - c c^T), B = m [c], C = m 1 */
+        mcc = dot3(mc, cb);
+        I->A[0] += mcc - mc[0] * cb[0]; I->A[1] += mcc - mc[1] * cb[1]; I->A[2] += mcc - mc[2] * cb[2];
+        I->A[3] -= mc[0] * cb[1]; I->A[4] -= mc[0] * cb[2]; I->A[5] -= mc[1] * cb[2];
+        I->B[0][0] = 0.0;    I->B[0][1] = -mc[2]; I->B[0][2] = mc[1];
+        I->B[1][0] = mc[2];  I->B[1][1] = 0.0;    I->B[1][2] = -mc[0];
+        I->B[2][0] = -mc[1]; I->B[2][1] = mc[0];  I->B[2][2] = 0.0;
+        I->C[0] = I->C[1] = I->C[2] = m;
+        I->C[3] = I->C[4] = I->C[5] = 0.0;
+        if (F && i == link - 1) {
+            /* the force F at x is the spatial force (x x F, F) */
+            double x[3], n[3];
+            for (r = 0; r < 3; r++)
+                x[r] = R[r][0] * p[0] + R[r][1] * p[1] + R[r][2] * p[2] + o[r];
+            cross3(x, F, n);
+            for (k = 0; k < 3; k++) {
+                h[k] -= n[k];
+                h[k + 3] -= F[k];
+            }
         }
     }
-    for (k = 0; k < 6; k++)
-        pA[0][k] = IA[0].A[k] = IA[0].C[k] = 0.0;
-    for (r = 0; r < 3; r++)
-        for (k = 0; k < 3; k++)
-            IA[0].B[r][k] = 0.0;
 
     for (i = NDOF - 1; i >= 0; i--) {
-        SpatialInertia *Ia = &IA[i + 1], *Ip = &IA[i];
-        double inv, Iac[6];
-        inertia_apply(Ia, S[i], U[i]);
-        D[i] = dot6(S[i], U[i]) + (armature ? armature[i] : 0.0);
-        u[i] = tau[i] - dot6(S[i], pA[i + 1]);
-        if (!(D[i] > 0.0) || !isfinite(D[i]))
-            return -1;
-        inv = 1.0 / D[i];
-        /* Ia <- Ia - U U^T / D, the inertia link i's parent feels through joint i */
-        sym3_add_outer(Ia->A, U[i], -inv);
-        sym3_add_outer(Ia->C, U[i] + 3, -inv);
-        for (r = 0; r < 3; r++)
-            for (k = 0; k < 3; k++)
-                Ia->B[r][k] -= U[i][r] * U[i][k + 3] * inv;
-        inertia_apply(Ia, c[i], Iac);
-        for (k = 0; k < 6; k++) {
-            pA[i][k] += pA[i + 1][k] + Iac[k] + U[i][k] * u[i] * inv;
-            Ip->A[k] += Ia->A[k];
-            Ip->C[k] += Ia->C[k];
+        const SpatialInertia *Ia = &IA[i];
+        const double *s = S[i];
+        double *Ui = U[i], D, inv;
+        sym3_vec(Ia->A, s, Ui);
+        sym3_vec(Ia->C, s + 3, Ui + 3);
+        for (r = 0; r < 3; r++) {
+            Ui[r] += Ia->B[r][0] * s[3] + Ia->B[r][1] * s[4] + Ia->B[r][2] * s[5];
+            Ui[r + 3] += Ia->B[0][r] * s[0] + Ia->B[1][r] * s[1] + Ia->B[2][r] * s[2];
         }
-        for (r = 0; r < 3; r++)
-            for (k = 0; k < 3; k++)
-                Ip->B[r][k] += Ia->B[r][k];
+        D = dot6(s, Ui) + (armature ? armature[i] : 0.0);
+        u[i] = tau[i] - dot6(s, pA[i]);
+        if (!(D > 0.0) || !isfinite(D))
+            return -1;
+        inv = 1.0 / D;
+        invD[i] = inv;
+        if (i > 0) {
+            /* the parent feels IA - U U^T / D through joint i, and its bias */
+            SpatialInertia *Ip = &IA[i - 1];
+            double Iac[6], Us[6], g;
+            inertia_apply(Ia, c[i], Iac);
+            g = (u[i] - dot6(Ui, c[i])) * inv;
+            for (k = 0; k < 6; k++) {
+                pA[i - 1][k] += pA[i][k] + Iac[k] + Ui[k] * g;
+                Us[k] = Ui[k] * inv;
+            }
+            Ip->A[0] += Ia->A[0] - Us[0] * Ui[0]; Ip->A[1] += Ia->A[1] - Us[1] * Ui[1];
+            Ip->A[2] += Ia->A[2] - Us[2] * Ui[2]; Ip->A[3] += Ia->A[3] - Us[0] * Ui[1];
+            Ip->A[4] += Ia->A[4] - Us[0] * Ui[2]; Ip->A[5] += Ia->A[5] - Us[1] * Ui[2];
+            Ip->C[0] += Ia->C[0] - Us[3] * Ui[3]; Ip->C[1] += Ia->C[1] - Us[4] * Ui[4];
+            Ip->C[2] += Ia->C[2] - Us[5] * Ui[5]; Ip->C[3] += Ia->C[3] - Us[3] * Ui[4];
+            Ip->C[4] += Ia->C[4] - Us[3] * Ui[5]; Ip->C[5] += Ia->C[5] - Us[4] * Ui[5];
+            for (r = 0; r < 3; r++)
+                for (k = 0; k < 3; k++)
+                    Ip->B[r][k] += Ia->B[r][k] - Us[r] * Ui[k + 3];
+        }
     }
 
     for (k = 0; k < 3; k++) {
@@ -532,7 +553,7 @@ int arm_forward_dynamics(const ArmParams *arm, const double q[NDOF], const doubl
     for (i = 0; i < NDOF; i++) {
         for (k = 0; k < 6; k++)
             a[k] += c[i][k];
-        ddq[i] = (u[i] - dot6(U[i], a)) / D[i];
+        ddq[i] = (u[i] - dot6(U[i], a)) * invD[i];
         for (k = 0; k < 6; k++)
             a[k] += S[i][k] * ddq[i];
     }

@@ -32,7 +32,13 @@ typedef struct {
     double com[NDOF][3];     /* centre of mass of link i in frame i (m) */
     double inertia[NDOF][6]; /* Ixx Iyy Izz Ixy Ixz Iyz about the com, frame i (kg m^2) */
     double gravity[3];       /* gravity acceleration in the base frame (m/s^2) */
+    /* derived by arm_prepare from alpha: every kinematic pass reads them */
+    double cos_alpha[NDOF], sin_alpha[NDOF];
 } ArmParams;
+
+/* Derive the fields that follow from the table (cos_alpha, sin_alpha): call it after
+ * setting or changing alpha (arm_read_variables and arm_from_modified_dh do). */
+void arm_prepare(ArmParams *arm);
 
 /* Rewrite an arm whose a, alpha, d, offset, com and inertia are a modified (Craig) DH
  * description, with Craig's rule for frame 0 (first row a = alpha = 0), into the

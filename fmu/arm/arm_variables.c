@@ -19,4 +19,5 @@ void arm_read_variables(ArmParams *arm, const double *r, const int *iv)
         arm->gravity[k] = r[VR_gravity + k];
     if (iv[VR_dh_modified])
         arm_from_modified_dh(arm);
+    arm_prepare(arm);
 }

@@ -133,10 +133,11 @@ static double saturate(double tau, double tau_max)
 
 /* ---- dynamics ---- */
 
-/* F(v) = viscous v + coulomb tanh(v / v_c). */
+/* F(v) = viscous v + coulomb tanh(v / v_c); no tanh for a joint without Coulomb friction
+ * (most link sides), which the dynamics evaluate 16 times a step. */
 static double friction(double viscous, double coulomb, double inv_vc, double v)
 {
-    return viscous * v + coulomb * tanh(v * inv_vc);
+    return coulomb != 0.0 ? viscous * v + coulomb * tanh(v * inv_vc) : viscous * v;
 }
 
 /* Joint torque of the contact force, J_c(q_l)^T F_e; zero when F_e = 0. */
