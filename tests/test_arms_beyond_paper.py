@@ -1,7 +1,7 @@
 """The 6- and 7-joint closed-curve scenarios (UR5e, standard DH; Franka Panda, modified DH)
 run end to end through both FMUs built for 6 and 7 joints, and stiffness+ILC learns the
-push away as it does on the paper's arm. Short: 3 cycles, cycle 3 being the first that
-ILC has corrected (`cycle-runner scenarios/<arm>_closed_curve.yaml` runs all 10)."""
+push away as it does on the paper's arm: all 10 cycles of each scenario, against the 10
+cycles of scenarios/closed_curve.yaml under the same learning."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -13,10 +13,13 @@ from cycle_runner.cycle import AssemblyRun
 from cycle_runner.scenario import load_scenario, with_overrides
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+ITERATIONS = 10
+# scenario file -> its number of joints
+ARMS = {"ur5e_closed_curve": 6, "panda_closed_curve": 7}
 
 
-def run(name: str, iterations: int = 3):
-    s = with_overrides(load_scenario(SCENARIOS / f"{name}_closed_curve.yaml"), iterations=iterations,
+def run(name: str, iterations: int = ITERATIONS):
+    s = with_overrides(load_scenario(SCENARIOS / f"{name}.yaml"), iterations=iterations,
                        learning="stiffness+ilc")
     r = AssemblyRun(s, None, log=False)
     try:
@@ -27,16 +30,36 @@ def run(name: str, iterations: int = 3):
     return s, [x.figures for x in results]
 
 
-@pytest.mark.parametrize("name, ndof", [("ur5e", 6), ("panda", 7)])
-def test_closed_curve_learns_on_the_bigger_arms(name, ndof):
-    s, figures = run(name)
-    assert s.ndof == ndof and len(figures) == 3
+@pytest.fixture(scope="module")
+def runs():
+    """Each scenario's ten stiffness+ILC cycles, run once for every test of the module."""
+    return {name: run(name) for name in ("closed_curve", *ARMS)}
+
+
+def fractions(figures) -> np.ndarray:
+    return np.array([f.tool_rms for f in figures]) / figures[0].tool_rms
+
+
+@pytest.mark.parametrize("name", list(ARMS))
+def test_closed_curve_learns_on_the_bigger_arms(runs, name):
+    s, figures = runs[name]
+    assert s.ndof == ARMS[name] and len(figures) == ITERATIONS
     first = figures[0]
     # the 20 N push bends the tool 0.2-2 mm off in the uncorrected cycle (stiff joints)
     assert 0.2e-3 <= first.tool_rms <= 2e-3
-    frac = np.array([f.tool_rms for f in figures]) / first.tool_rms
+    frac = fractions(figures)
     assert frac[2] <= 0.20                      # after one ILC update
     assert max(f.closure_gap for f in figures[1:]) <= 0.2e-3
+
+
+@pytest.mark.parametrize("name", list(ARMS))
+def test_bigger_arms_learn_within_one_and_a_half_times_the_paper_arm(runs, name):
+    """The median tool RMS of cycles 3-10 as a fraction of cycle 1 on the 6- or 7-joint arm
+    is at most 1.5 times closed_curve.yaml's (4 joints) under stiffness+ILC."""
+    reached = float(np.median(fractions(runs[name][1])[2:]))
+    paper = float(np.median(fractions(runs["closed_curve"][1])[2:]))
+    assert 0.0 < paper <= 0.10                  # the paper arm's own target (test_assembly_cycle)
+    assert reached <= 1.5 * paper, (name, reached, paper)
 
 
 @pytest.mark.parametrize("modified", [1, 0], ids=["as-given", "read-as-standard"])
