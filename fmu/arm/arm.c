@@ -11,6 +11,15 @@
 
 #include <math.h>
 
+/* Fully unroll the short (3- and 6-element) loops of the forward dynamics, which the
+ * plant runs 16 times a step per joint: at -O2 GCC keeps them as loops, and unrolled the
+ * recursion takes ~20 % less time, with the same arithmetic (the same results, bit for bit). */
+#if defined(__GNUC__) && __GNUC__ >= 8 && !defined(__clang__)
+#define UNROLL _Pragma("GCC unroll 9")
+#else
+#define UNROLL
+#endif
+
 /* ---- small 3-vector helpers ---- */
 
 static void cross3(const double a[3], const double b[3], double c[3])
@@ -51,24 +60,21 @@ static void inertia_tensor(const double v[6], double I[3][3])
     I[1][2] = I[2][1] = v[5];
 }
 
-/* Inertia about the com in the base frame: I_0 = R I_i R^T. */
+/* Inertia about the com in the base frame: I_0 = R I_i R^T, element (r, c) = R_r . (I_i R_c)
+ * with R_r row r of the rotation block (symmetric: the upper triangle, mirrored). */
 static void inertia_in_base(const double T[4][4], const double v[6], double I0[3][3])
 {
-    double I[3][3], RI[3][3];
-    int r, c, k;
-    inertia_tensor(v, I);
+    double P[3][3];
+    int r, c;
+    for (c = 0; c < 3; c++) {
+        const double *x = T[c];
+        P[c][0] = v[0] * x[0] + v[3] * x[1] + v[4] * x[2];
+        P[c][1] = v[3] * x[0] + v[1] * x[1] + v[5] * x[2];
+        P[c][2] = v[4] * x[0] + v[5] * x[1] + v[2] * x[2];
+    }
     for (r = 0; r < 3; r++)
-        for (c = 0; c < 3; c++) {
-            RI[r][c] = 0.0;
-            for (k = 0; k < 3; k++)
-                RI[r][c] += T[r][k] * I[k][c];
-        }
-    for (r = 0; r < 3; r++)
-        for (c = 0; c < 3; c++) {
-            I0[r][c] = 0.0;
-            for (k = 0; k < 3; k++)
-                I0[r][c] += RI[r][k] * T[c][k];
-        }
+        for (c = r; c < 3; c++)
+            I0[r][c] = I0[c][r] = T[r][0] * P[c][0] + T[r][1] * P[c][1] + T[r][2] * P[c][2];
 }
 
 static void mat3_vec(const double A[3][3], const double x[3], double y[3])
@@ -313,47 +319,6 @@ void arm_rnea(const ArmParams *arm, const double q[NDOF], const double dq[NDOF],
     }
 }
 
-/* M(q) = sum_i m_i Jv_i^T Jv_i + Jw_i^T I_i Jw_i, with Jv_i the Jacobian of
- * the com of link i and Jw_i its angular-velocity Jacobian (columns z_{j-1},
- * j <= i). Independent of the RNEA, which the tests use to cross-check. */
-void arm_mass_matrix(const ArmParams *arm, const double q[NDOF],
-                     double M[NDOF * NDOF])
-{
-    double T[NDOF][4][4];
-    double Jv[3 * NDOF], Jw[3][NDOF];
-    int i, j, l, k;
-
-    arm_forward_kinematics(arm, q, T);
-    for (k = 0; k < NDOF * NDOF; k++)
-        M[k] = 0.0;
-
-    for (i = 0; i < NDOF; i++) {
-        double I0[3][3];
-        point_jacobian_fk(T, i + 1, arm->com[i], Jv);
-        for (j = 0; j < NDOF; j++) {
-            double z[3], o[3];
-            joint_axis(T, j, z, o);
-            for (k = 0; k < 3; k++)
-                Jw[k][j] = j <= i ? z[k] : 0.0;
-        }
-        inertia_in_base(T[i], arm->inertia[i], I0);
-        for (j = 0; j <= i; j++)
-            for (l = 0; l <= j; l++) {
-                double s = 0.0, IJ[3], wl[3];
-                for (k = 0; k < 3; k++) {
-                    s += arm->mass[i] * Jv[k * NDOF + j] * Jv[k * NDOF + l];
-                    wl[k] = Jw[k][l];
-                }
-                mat3_vec(I0, wl, IJ);
-                s += Jw[0][j] * IJ[0] + Jw[1][j] * IJ[1] + Jw[2][j] * IJ[2];
-                M[j * NDOF + l] += s;
-            }
-    }
-    for (j = 0; j < NDOF; j++)
-        for (l = 0; l < j; l++)
-            M[l * NDOF + j] = M[j * NDOF + l];
-}
-
 /* ---- forward dynamics: the articulated-body algorithm ---- */
 
 /* Spatial vectors (Featherstone, "Rigid Body Dynamics Algorithms", 2008) in Plucker
@@ -397,6 +362,28 @@ static inline void inertia_apply(const SpatialInertia *I, const double x[6], dou
     }
 }
 
+/* The rigid spatial inertia of link i (the comment below) in the base frame, its frame T:
+ * centre of mass c = T com_i, Ic = R I_i R^T. */
+static void rigid_inertia(const ArmParams *arm, int i, const double T[4][4], SpatialInertia *I)
+{
+    const double m = arm->mass[i];
+    double I0[3][3], c[3], mc[3], mcc;
+    int k;
+    transform_point(T, arm->com[i], c);
+    inertia_in_base(T, arm->inertia[i], I0);
+    for (k = 0; k < 3; k++)
+        mc[k] = m * c[k];
+    mcc = dot3(mc, c);
+    I->A[0] = I0[0][0] + mcc - mc[0] * c[0]; I->A[1] = I0[1][1] + mcc - mc[1] * c[1];
+    I->A[2] = I0[2][2] + mcc - mc[2] * c[2]; I->A[3] = I0[0][1] - mc[0] * c[1];
+    I->A[4] = I0[0][2] - mc[0] * c[2];       I->A[5] = I0[1][2] - mc[1] * c[2];
+    I->B[0][0] = 0.0;    I->B[0][1] = -mc[2]; I->B[0][2] = mc[1];
+    I->B[1][0] = mc[2];  I->B[1][1] = 0.0;    I->B[1][2] = -mc[0];
+    I->B[2][0] = -mc[1]; I->B[2][1] = mc[0];  I->B[2][2] = 0.0;
+    I->C[0] = I->C[1] = I->C[2] = m;
+    I->C[3] = I->C[4] = I->C[5] = 0.0;
+}
+
 /* Spatial inertia of a body of mass m, centre of mass c and rotational inertia Ic about
  * it (base frame), with [c] the cross-product matrix of c ([c] x = c x x):
  *   I = [ Ic + m [c][c]^T   m [c] ]      [c][c]^T = |c|^2 1 - c c^T
@@ -409,12 +396,16 @@ static inline void inertia_apply(const SpatialInertia *I, const double x[6], dou
  *           IA_i = I_i,   pA_i = v_i x* I_i v_i - f_ext_i.
  * Inward:   U_i = IA_i S_i,   D_i = S_i . U_i + armature_i,   u_i = tau_i - S_i . pA_i,
  *           IA_{i-1} += IA_i - U_i U_i^T / D_i,
- *           pA_{i-1} += pA_i + (IA_i - U_i U_i^T / D_i) c_i + U_i u_i / D_i
- *                     = pA_i + IA_i c_i + U_i (u_i - U_i . c_i) / D_i.
+ *           pA_{i-1} += pA_i + (IA_i - U_i U_i^T / D_i) c_i + U_i u_i / D_i.
  * Outward:  a' = a_{i-1} + c_i,   ddq_i = (u_i - U_i . a') / D_i,   a_i = a' + S_i ddq_i,
  * with a_0 = (0, -g_scale g): gravity enters as an acceleration of the base. The D_i are
  * the pivots of a factorisation of M + diag(armature): all positive iff it is positive
  * definite.
+ * Computed here with the c_i folded into the rigid bodies' bias forces: with a0_i =
+ * a_0 + c_1 + ... + c_i (link i's acceleration were every ddq zero) and a_i = a0_i + da_i,
+ * the same equations hold for da with c = 0, a_0 = 0 and pA_i = I_i a0_i + v_i x* I_i v_i
+ * - f_ext_i (then u_i = tau_i - S_i . pA_i is the one above less U_i . a0_i): no IA c
+ * product in the inward pass, a rigid body's I a0 (by momentum, as I v) instead.
  *
  * One pass per recursion, no stored transforms: the outward pass carries the frame of
  * link i-1 (R, o) and moves it by link i's DH row, R_i = R Rz(theta) Rx(alpha),
@@ -428,21 +419,27 @@ int arm_forward_dynamics(const ArmParams *arm, const double q[NDOF], const doubl
      * receive link 1's, is left out. */
     SpatialInertia IA[NDOF];
     double pA[NDOF][6];
-    double S[NDOF][6], c[NDOF][6], U[NDOF][6], invD[NDOF], u[NDOF];
+    double S[NDOF][6], U[NDOF][6], invD[NDOF], u[NDOF];
     double R[3][3] = {{1.0, 0.0, 0.0}, {0.0, 1.0, 0.0}, {0.0, 0.0, 1.0}}, o[3] = {0.0, 0.0, 0.0};
     double w[3] = {0.0, 0.0, 0.0}, vl[3] = {0.0, 0.0, 0.0}, a[6];
     int i, r, k;
 
     if (F && (link < 1 || link > NDOF))
         return -1;
+    /* a: a0_i in the outward pass, da_i in the last */
+    UNROLL
+    for (k = 0; k < 3; k++) {
+        a[k] = 0.0;
+        a[k + 3] = -g_scale * arm->gravity[k];
+    }
     for (i = 0; i < NDOF; i++) {
         const double th = q[i] + arm->offset[i], ct = cos(th), st = sin(th);
         const double ca = arm->cos_alpha[i], sa = arm->sin_alpha[i];
         const double qd = dq[i], m = arm->mass[i];
         const double *cl = arm->com[i];
-        double *s = S[i], *ci = c[i], *h = pA[i];
+        double *s = S[i], *h = pA[i];
         SpatialInertia *I = &IA[i];
-        double t[3], cb[3], mc[3], pl[3], ha[3], P[3][3], mcc;
+        double ci[6], t[3], cb[3], mc[3], pl[3], ha[3], pa[3], P[3][3], mcc;
 
         /* S = (z, o x z), z the third column of R */
         s[0] = R[0][2]; s[1] = R[1][2]; s[2] = R[2][2];
@@ -451,13 +448,17 @@ int arm_forward_dynamics(const ArmParams *arm, const double q[NDOF], const doubl
         cross3(w, s, ci);
         cross3(w, s + 3, ci + 3);
         cross3(vl, s, t);
+        UNROLL
         for (k = 0; k < 3; k++) {
             ci[k] *= qd;
             ci[k + 3] = (ci[k + 3] + t[k]) * qd;
             w[k] += s[k] * qd;
             vl[k] += s[k + 3] * qd;
+            a[k] += ci[k];
+            a[k + 3] += ci[k + 3];
         }
         /* frame i */
+        UNROLL
         for (r = 0; r < 3; r++) {
             const double x = R[r][0] * ct + R[r][1] * st, y = R[r][1] * ct - R[r][0] * st;
             o[r] += arm->a[i] * x + arm->d[i] * R[r][2];
@@ -466,6 +467,7 @@ int arm_forward_dynamics(const ArmParams *arm, const double q[NDOF], const doubl
             R[r][2] = ca * R[r][2] - sa * y;
         }
         /* the link's centre of mass cb, rotational inertia Ic = R I R^T (into I->A) */
+        UNROLL
         for (r = 0; r < 3; r++) {
             cb[r] = R[r][0] * cl[0] + R[r][1] * cl[1] + R[r][2] * cl[2] + o[r];
             mc[r] = m * cb[r];
@@ -475,17 +477,32 @@ int arm_forward_dynamics(const ArmParams *arm, const double q[NDOF], const doubl
         I->A[3] = dot3(P[0], R[1]); I->A[4] = dot3(P[0], R[2]); I->A[5] = dot3(P[1], R[2]);
         /* bias force v x* I v: momentum pl = m v + w x (m c), angular Ic w + c x pl */
         cross3(w, mc, pl);
+        UNROLL
         for (k = 0; k < 3; k++)
             pl[k] += m * vl[k];
         sym3_vec(I->A, w, ha);
         cross3(cb, pl, t);
+        UNROLL
         for (k = 0; k < 3; k++)
             ha[k] += t[k];
         cross3(w, ha, h);
         cross3(vl, pl, t);
+        UNROLL
         for (k = 0; k < 3; k++)
             h[k] += t[k];
         cross3(w, pl, h + 3);
+        /* plus I a0 = (Ic dw0 + c x pa, pa), pa = m a0_lin + dw0 x (m c) */
+        cross3(a, mc, pa);
+        UNROLL
+        for (k = 0; k < 3; k++)
+            pa[k] += m * a[k + 3];
+        sym3_vec(I->A, a, ha);
+        cross3(cb, pa, t);
+        UNROLL
+        for (k = 0; k < 3; k++) {
+            h[k] += ha[k] + t[k];
+            h[k + 3] += pa[k];
+        }
         /* the spatial inertia: A = Ic + m (|c|^2 1 - c c^T), B = m [c], C = m 1 */
         mcc = dot3(mc, cb);
         I->A[0] += mcc - mc[0] * cb[0]; I->A[1] += mcc - mc[1] * cb[1]; I->A[2] += mcc - mc[2] * cb[2];
@@ -498,9 +515,11 @@ int arm_forward_dynamics(const ArmParams *arm, const double q[NDOF], const doubl
         if (F && i == link - 1) {
             /* the force F at x is the spatial force (x x F, F) */
             double x[3], n[3];
+            UNROLL
             for (r = 0; r < 3; r++)
                 x[r] = R[r][0] * p[0] + R[r][1] * p[1] + R[r][2] * p[2] + o[r];
             cross3(x, F, n);
+            UNROLL
             for (k = 0; k < 3; k++) {
                 h[k] -= n[k];
                 h[k + 3] -= F[k];
@@ -514,6 +533,7 @@ int arm_forward_dynamics(const ArmParams *arm, const double q[NDOF], const doubl
         double *Ui = U[i], D, inv;
         sym3_vec(Ia->A, s, Ui);
         sym3_vec(Ia->C, s + 3, Ui + 3);
+        UNROLL
         for (r = 0; r < 3; r++) {
             Ui[r] += Ia->B[r][0] * s[3] + Ia->B[r][1] * s[4] + Ia->B[r][2] * s[5];
             Ui[r + 3] += Ia->B[0][r] * s[0] + Ia->B[1][r] * s[1] + Ia->B[2][r] * s[2];
@@ -527,11 +547,11 @@ int arm_forward_dynamics(const ArmParams *arm, const double q[NDOF], const doubl
         if (i > 0) {
             /* the parent feels IA - U U^T / D through joint i, and its bias */
             SpatialInertia *Ip = &IA[i - 1];
-            double Iac[6], Us[6], g;
-            inertia_apply(Ia, c[i], Iac);
-            g = (u[i] - dot6(Ui, c[i])) * inv;
+            const double g = u[i] * inv;
+            double Us[6];
+            UNROLL
             for (k = 0; k < 6; k++) {
-                pA[i - 1][k] += pA[i][k] + Iac[k] + Ui[k] * g;
+                pA[i - 1][k] += pA[i][k] + Ui[k] * g;
                 Us[k] = Ui[k] * inv;
             }
             Ip->A[0] += Ia->A[0] - Us[0] * Ui[0]; Ip->A[1] += Ia->A[1] - Us[1] * Ui[1];
@@ -540,24 +560,64 @@ int arm_forward_dynamics(const ArmParams *arm, const double q[NDOF], const doubl
             Ip->C[0] += Ia->C[0] - Us[3] * Ui[3]; Ip->C[1] += Ia->C[1] - Us[4] * Ui[4];
             Ip->C[2] += Ia->C[2] - Us[5] * Ui[5]; Ip->C[3] += Ia->C[3] - Us[3] * Ui[4];
             Ip->C[4] += Ia->C[4] - Us[3] * Ui[5]; Ip->C[5] += Ia->C[5] - Us[4] * Ui[5];
+            UNROLL
             for (r = 0; r < 3; r++)
+                UNROLL
                 for (k = 0; k < 3; k++)
                     Ip->B[r][k] += Ia->B[r][k] - Us[r] * Ui[k + 3];
         }
     }
 
-    for (k = 0; k < 3; k++) {
+    UNROLL
+    for (k = 0; k < 6; k++)
         a[k] = 0.0;
-        a[k + 3] = -g_scale * arm->gravity[k];
-    }
     for (i = 0; i < NDOF; i++) {
-        for (k = 0; k < 6; k++)
-            a[k] += c[i][k];
         ddq[i] = (u[i] - dot6(U[i], a)) * invD[i];
+        UNROLL
         for (k = 0; k < 6; k++)
             a[k] += S[i][k] * ddq[i];
     }
     return 0;
+}
+
+/* M(q) by the composite-rigid-body algorithm (Featherstone 2008, table 6.2) in base
+ * coordinates, as the ABA above: link i's rigid spatial inertia I_i (rigid_inertia), the
+ * composite IC_i = I_i + IC_{i+1} of links i..n, then with F = IC_i S_i
+ *   M_ii = S_i . F,   M_ji = M_ij = S_j . F   (j < i),
+ * O(NDOF^2) and one forward-kinematics pass. Independent of the RNEA, which the tests use
+ * to cross-check. */
+void arm_mass_matrix(const ArmParams *arm, const double q[NDOF],
+                     double M[NDOF * NDOF])
+{
+    double T[NDOF][4][4], S[NDOF][6];
+    SpatialInertia IC;
+    int i, j, k;
+
+    arm_forward_kinematics(arm, q, T);
+    for (i = 0; i < NDOF; i++) {
+        double o[3];
+        joint_axis(T, i, S[i], o);
+        cross3(o, S[i], S[i] + 3);
+    }
+    for (i = NDOF - 1; i >= 0; i--) {
+        SpatialInertia I;
+        double F[6];
+        rigid_inertia(arm, i, T[i], &I);
+        if (i == NDOF - 1) {
+            IC = I;
+        } else {
+            for (k = 0; k < 6; k++) {
+                IC.A[k] += I.A[k];
+                IC.C[k] += I.C[k];
+            }
+            for (j = 0; j < 3; j++)
+                for (k = 0; k < 3; k++)
+                    IC.B[j][k] += I.B[j][k];
+        }
+        inertia_apply(&IC, S[i], F);
+        for (j = 0; j <= i; j++)
+            M[j * NDOF + i] = M[i * NDOF + j] = dot6(S[j], F);
+    }
 }
 
 /* G(q) = rnea(q, 0, 0, g_scale = 1). */

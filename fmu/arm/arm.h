@@ -88,7 +88,8 @@ int arm_forward_dynamics(const ArmParams *arm, const double q[NDOF], const doubl
                          const double tau[NDOF], const double armature[NDOF], double g_scale,
                          int link, const double p[3], const double F[3], double ddq[NDOF]);
 
-/* Joint-space mass matrix M(q) (NDOF x NDOF, row-major, symmetric). */
+/* Joint-space mass matrix M(q) (NDOF x NDOF, row-major, symmetric), by the
+ * composite-rigid-body algorithm, O(NDOF^2). */
 void arm_mass_matrix(const ArmParams *arm, const double q[NDOF],
                      double M[NDOF * NDOF]);
 
