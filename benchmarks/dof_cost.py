@@ -25,17 +25,21 @@ measured in one quiet period (or one run) only.
   alone, so master - plant - ctrl - floor is the master's own Python work;
 
 and, per column, the per-joint slope (us per joint per step): the least-squares
-line through the figures of every n measured. With --callgrind, the plant's doStep is also
-counted in instructions (valgrind's callgrind, only inside its model_do_step, 200 steps from the
-start state): a figure the machine's load does not move. "Alone" figures are a Python loop
+line through the figures of every n measured. With --callgrind, the macro-step and each
+doStep alone are also counted in instructions (valgrind's callgrind, runs of 200 and 400 steps
+from the start state, their difference per step, so without a run's setup; the Python loop and
+ctypes calls included, as timed): a figure the machine's load does not move. "Alone" figures are a Python loop
 calling the raw ctypes prototype the master uses, so they include the ~0.1 us of
 one ctypes call. The process is pinned to one CPU (--no-pin to leave it free).
 
-Measured with --callgrind on a shared 2-core machine under a load average of ~13 (times
-inflated, so compare within one run): elastic master 21.9 / 39.5 / 54.8 / 59.8 us at
-2 / 4 / 6 / 7 joints (slope 7.7 us a joint), plant doStep 12.1 / 22.3 / 34.0 / 39.2 us (slope
-5.5), controller slope 1.4 us a joint; the plant doStep's instructions 63 171 / 126 662 /
-192 943 / 223 691 (slope 32 256 a joint, the intercept near zero: the cost is all per joint).
+Measured by `python benchmarks/dof_cost.py --callgrind --baseline 69fb993` on a shared 2-core
+machine carrying a nice-19 background study and other users (load average 6.6, 5-minute 12.0;
+times inflated, so compare within one run): elastic master 12.9 / 17.4 / 21.7 / 26.1 us at
+2 / 4 / 6 / 7 joints (slope 2.52 us a joint; 69fb993, before the composite-rigid-body mass
+matrix and the unrolled forward dynamics, 3.26 in the same run), plant doStep 5.7 / 9.4 / 13.1 /
+16.5 us (slope 2.08; 69fb993 2.64), controller slope 0.33 us a joint (0.47); instructions a
+macro-step 108 877 / 160 860 / 215 221 / 242 372 (slope 26 733 a joint; 69fb993 34 928), the
+plant doStep's slope 21 181 (26 955), the controller's 3 278 (5 351).
 """
 from __future__ import annotations
 
