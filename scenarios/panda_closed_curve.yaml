@@ -46,7 +46,7 @@ controller:
   law: fastsmc
   # closed_curve.yaml's gains, unchanged: the laws act on the joint errors in rad/s^2 through the
   # nominal model, so the arm's size does not enter them. With them stiffness+ILC brings the tool
-  # RMS error to 10.3 % of cycle 1 (median of cycles 3-10; closed_curve.yaml: 8.8 %).
+  # RMS error to 10.3 % of cycle 1 (median of cycles 3-10; closed_curve.yaml: 8.7 %).
   gains_by_law:
     fastsmc:
       lambda: 20.0
