@@ -124,9 +124,12 @@ def run_both(hosts, law: str) -> tuple[np.ndarray, np.ndarray]:
 # Not bit for bit: the DLLs' C library (mingw-w64 on msvcrt) rounds sin, cos, tanh, atan and
 # log differently from glibc, by 1 to 19 ulp on some arguments (sqrt and the arithmetic are
 # the same IEEE operations). A smooth law keeps that at the ulp level; the sliding-mode law's
-# switching amplifies it. Measured over 1000 steps: PD |dq| 0 rad, |d dq| 1.1e-16 rad/s,
-# |d tau| 1.1e-14 N.m; FASTSMC |dq| 2.0e-8 rad, |d dq| 9.7e-7 rad/s, |d tau| 2.6e-3 N.m.
-BOUNDS = {"pd": (1e-15, 1e-14, 1e-12), "fastsmc": (1e-7, 5e-6, 1e-2)}
+# switching amplifies it, by how much depending on the order of the arithmetic as well (the
+# same model code with its loops unrolled moves the figures by 10x). Measured over 1000 steps:
+# PD |dq| 0 rad, |d dq| 1.1e-16 rad/s, |d tau| 1.1e-14 N.m; FASTSMC |dq| 5.8e-8 rad, |d dq|
+# 7.6e-6 rad/s, |d tau| 9.9e-3 N.m (before the arm's loops were unrolled: 2.0e-8, 9.7e-7,
+# 2.6e-3).
+BOUNDS = {"pd": (1e-15, 1e-14, 1e-12), "fastsmc": (5e-7, 5e-5, 5e-2)}
 
 
 @pytest.mark.parametrize("law", sorted(BOUNDS))
