@@ -23,9 +23,11 @@ axes:
     values: all                       # every method in cycle_runner/learning.py's LEARNERS
 report:
   group_by: cycle.learning
-  figures: [last_percent, worst_closure_gap_mm]
+  figures: [last_tool_rms_mm, last_percent, worst_closure_gap_mm]
   tolerance:                          # what "the cycle closes" means here
-    last_percent: 25                  # cycle 10's tool RMS at most a quarter of cycle 1's
+    last_tool_rms_mm: 0.41            # cycle 10's tool RMS at most a quarter of the uncorrected
+                                      # cycle 1's (1.65 mm nominal; in mm, not % of the run's own
+                                      # cycle 1, which the in-cycle methods already compensate)
     worst_closure_gap_mm: 0.5         # and no learned cycle opens by more than 0.5 mm: a push
                                       # 2 N off the last one's leaves up to 4/20 of cycle 1's
                                       # ~2.7 mm gap (docs/learning.md#push-variation-floor)
