@@ -11,15 +11,17 @@ the floor the logs add to: the logs' cost is the ratio of the two wall times, me
 one run (bare and logged runs alternate, --pairs of them). benchmarks/log_cost.py splits one
 cycle's log by topic.
 
-Measured on a shared 2-core machine under a load average of 6-7 (a background study at nice
-19), this version and the one before it (zstd level 1, every /contact/force message) one after
-the other: logs cost 1.83x and 1.98x the bare run, all pairs 1.90x (before: 1.56x and 1.40x,
-1.48x); the writer process 6.55 s for 10 cycles beside 5.45 s of co-simulation (before: 4.46 s
-beside 5.05 s), the run waiting 1.39 s for it (before 0.75 s). With the co-simulation this fast
-the writer, not the step loop, sets the pace, and zstd's lazy2 search (0.16 s of CPU time a
-cycle, level 1 0.03 s) shows in the ratio. 2.16 MB a cycle (before: 3.02 MB). Under a
-load of 10-13, with the co-simulation 18.6 s for 10 cycles, the version before measured 0.88x
-and 1.17x: the ratio depends on how fast the co-simulation runs beside the writer.
+Measured on a quiet 2-core machine (load average ~1; a virtual machine whose bare run varies
+from 2.5 to 4.9 s between consecutive runs, so read the median pair), `--pairs 8`: co-simulation
+25.3 us a step; logs cost 1.27-1.83x pair by pair, median pair 1.32x, all pairs 1.38x; the
+writer process 3.20 s for 10 cycles (0.32 s a cycle of 1.77 MB, 333 190 messages) beside 2.47 s
+of co-simulation: the writer, not the step loop, sets the pace, and the run waits 0.79 s for it
+(0.33-0.45 s of that the last cycle's log, which nothing runs beside). `--pairs 4` a few minutes
+before, the co-simulation slower (30-36 us a step): median pair 1.21x, all pairs 1.27x. Before
+the writer was niced and /joint_states lost the reference's derivatives and /contact/force_estimate
+became /controller.F_hat: 1.16x and 1.39x (1.27x), 2.03 MB a cycle, the writer 3.99 s. Of the
+writer's CPU time a cycle, zstd with mcap_file.ZSTD_PARAMETERS takes ~0.17 s (level 1: 0.03 s,
+but 0.4 MB more a cycle) and the fixed-point text of the numeric topics ~0.1 s.
 """
 from __future__ import annotations
 
@@ -27,6 +29,8 @@ import argparse
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 from cycle_runner.cycle import AssemblyRun
 from cycle_runner.logbook import read_topic_counts
@@ -82,7 +86,9 @@ def main() -> None:
     print(f"without logs: {bare_total:.2f} s, co-simulation {bare.times.cosim:.2f} s")
     print("logs cost (full / --no-log, each pair): "
           + ", ".join(f"{f:.2f}/{b:.2f} s = {f / b:.2f}x" for f, b in zip(fulls, bares))
-          + f"; all pairs {sum(fulls) / sum(bares):.2f}x the bare run")
+          + f"; all pairs {sum(fulls) / sum(bares):.2f}x the bare run, median pair "
+          + f"{float(np.median(np.array(fulls) / np.array(bares))):.2f}x, best of each "
+          + f"{min(fulls) / min(bares):.2f}x")
     print("per cycle (s): " + ", ".join(
         f"{r.figures.cycle}: sim {r.seconds['cosim']:.2f} log {r.seconds.get('log_writer', 0):.2f} "
         f"(waited {r.seconds.get('logging', 0):.2f})"

@@ -15,8 +15,9 @@ the caller's main module), answering each on its stdout, in order. It
 - runs in its own session and ignores SIGINT: Ctrl-C is the run's to handle (the writes it
   waits for complete); closing its stdin ends it after the writes asked for.
 
-Measured by ``benchmarks/run_time.py``: the log of a cycle takes less wall time than the next
-cycle's co-simulation, so all of it but the last cycle's is off the critical path.
+Measured by ``benchmarks/run_time.py``: a default cycle's log takes about as long as the next
+cycle's co-simulation (0.32 s against 0.25-0.35 s on a 2-core machine), so the run waits for
+the writer a little each cycle and for the whole of the last cycle's log.
 """
 from __future__ import annotations
 
@@ -34,6 +35,7 @@ from pathlib import Path
 from typing import Any, BinaryIO, Iterable, Mapping
 
 _PR_SET_PDEATHSIG = 1
+NICENESS = 10          # the writer process's nice value above the run's
 _LEN = struct.Struct("<Q")
 
 
@@ -147,6 +149,13 @@ def _serve(parent_pid: int) -> int:
         pass
     if os.getppid() != parent_pid:           # the run died before prctl took effect
         return 1
+    # Below the run's priority: on a machine with no core to spare the co-simulation keeps its
+    # core (the writer's threads take what it leaves), and the writer still has the whole CPU
+    # while the run waits for it.
+    try:
+        os.nice(NICENESS)
+    except (OSError, AttributeError):
+        pass
     stdin, stdout = sys.stdin.buffer, sys.stdout.buffer
     sys.stdout = sys.stderr                  # stdout carries the answers only
     path_list = _receive(stdin)

@@ -76,7 +76,6 @@ __all__ = [
 DECIMALS: dict[str, int] = {
     "rad": 5,        # 10 urad (the joint error has its own field, in mrad)
     "rad/s": 3,
-    "rad/s^2": 2,
     "mrad": 4,       # 0.1 urad
     "m": 6,          # 1 um
     "mm": 3,         # 1 um
@@ -92,8 +91,7 @@ DECIMALS: dict[str, int] = {
 JOINT_FIELDS = (
     ("position", "q", "rad"), ("velocity", "dq", "rad/s"), ("effort", "tau_applied", "N m"),
     ("link_position", "q_link", "rad"), ("link_velocity", "dq_link", "rad/s"),
-    ("reference", "q_ref", "rad"), ("reference_velocity", "dq_ref", "rad/s"),
-    ("reference_acceleration", "ddq_ref", "rad/s^2"), ("error_mrad", "1e3*(q-q_ref)", "mrad"),
+    ("reference", "q_ref", "rad"), ("error_mrad", "1e3*(q-q_ref)", "mrad"),
 )
 CONTROLLER_FIELDS = (
     ("sigma", "sigma", "sigma"), ("adaptive_gain", "adaptive_gain", "gain"), ("fuzzy", "fuzzy", "N m"),
@@ -136,10 +134,10 @@ def _joint_list(fields_: Sequence[str], extra: dict | None = None) -> dict:
 PROJECT_SCHEMAS: dict[str, dict] = {
     "cycle_runner.JointStates": _obj(
         "cycle_runner.JointStates",
-        "Joint states of the arm. position/velocity: motor side (encoders), rad, rad/s, to 1e-6 rad "
-        "and 1e-4 rad/s; effort: applied (saturated) torque, N m, to 1e-3; link_*: link side; "
-        "reference*: the controller's reference (motor side), reference_acceleration rad/s^2 to 1e-3; "
-        "error_mrad = 1e3 (position - reference), mrad, to 1e-4. energy: plant total energy, J, to 1e-6. "
+        "Joint states of the arm. position/velocity: motor side (encoders), rad, rad/s, to 1e-5 rad "
+        "and 1e-3 rad/s; effort: applied (saturated) torque, N m, to 1e-3; link_*: link side; "
+        "reference: the controller's reference (motor side), rad; "
+        "error_mrad = 1e3 (position - reference), mrad, to 1e-4. energy: plant total energy, J, to 1e-5. "
         "A number is left out where the simulation produced NaN/inf.",
         {"timestamp": _TIME, "energy": _NUM, "joints": _joint_list([k for k, *_ in JOINT_FIELDS])}),
     "cycle_runner.ToolError": _obj(
@@ -151,17 +149,18 @@ PROJECT_SCHEMAS: dict[str, dict] = {
          "error_mm": _vec("mm"), "norm_mm": _NUM}),
     "cycle_runner.ContactForce": _obj(
         "cycle_runner.ContactForce",
-        "A force on the arm (the human's push, or the controller's estimate of it), world (base) "
-        "frame, N, to 1e-3; norm = |force|.",
+        "A force on the arm (the human's push), world (base) frame, N, to 1e-3; norm = |force|.",
         {"timestamp": _TIME, "frame_id": {"type": "string"}, "force": _vec("N"), "norm": _NUM}),
     "cycle_runner.Controller": _obj(
         "cycle_runner.Controller",
         "Controller internals per joint: sliding variable sigma (to 1e-6), adaptive_gain (the FASTSMC "
-        "law's adaptive gain L, to 1e-2), fuzzy compensation P, disturbance estimate (N m), commanded "
+        "law's adaptive gain L, to 1e-1), fuzzy compensation P, disturbance estimate (N m), commanded "
         "torque tau (N m), the torques to 1e-3 N m; saturated: the plant applied the torque limit over "
-        "this step.",
+        "this step. F_hat: the controller's estimate of the push at the tool (its F_hat output; 0 "
+        "where it does not estimate it), world (base) frame, N, to 1e-3.",
         {"timestamp": _TIME, "joints": _joint_list([k for k, *_ in CONTROLLER_FIELDS],
-                                                   {"saturated": {"type": "boolean"}})}),
+                                                   {"saturated": {"type": "boolean"}}),
+         "F_hat": _vec("N")}),
 }
 
 
@@ -425,7 +424,7 @@ def force_encoder(attr: str, hold: bool = False) -> Callable[[CycleFrame], Colum
     ``{"timestamp", "frame_id": "base", "force": {x, y, z}, "norm"}`` every numeric row
     (schema cycle_runner.ContactForce). With it a force topic is one TOPIC_TABLE line::
 
-        Topic("/contact/force_estimate", "cycle_runner.ContactForce", force_encoder("F_hat"), ("t", "F_hat"), "numeric")
+        Topic("/contact/force", "cycle_runner.ContactForce", force_encoder("F_contact"), ("t", "F_contact"), "numeric")
 
     hold: leave out the messages inside runs of equal values (:func:`held_runs`), for a force
     that is constant over long stretches.
@@ -445,19 +444,21 @@ def force_encoder(attr: str, hold: bool = False) -> Callable[[CycleFrame], Colum
     return encode
 
 
-# The human's push, and the controller's estimate of it (F_hat) in the same message shape. The
-# push is 0 outside its window and constant on its plateau: 92 % of the default cycle's
-# messages are inside runs of equal values, left out (held_runs; 0.15 MB of message index
-# and about 0.07 MB of chunk a cycle); the estimate changes every step.
+# The human's push. It is 0 outside its window and constant on its plateau: 92 % of the default
+# cycle's messages are inside runs of equal values, left out (held_runs; 0.15 MB of message index
+# and about 0.07 MB of chunk a cycle). The controller's estimate of it, which changes every step,
+# is a field of /controller (F_hat), not a topic of its own: a 1 kHz topic costs 16 bytes of
+# message index and ~10 of record header and time stamp a message before any number (0.26 MB a
+# cycle more than the field).
 encode_contact_force = force_encoder("F_contact", hold=True)
-encode_push_estimate = force_encoder("F_hat")
 
 
 def encode_controller(c: CycleFrame) -> ColumnMessages:
     rec, rows = c.rec, c.numeric_rows
     joint = ('{"name":"%s",' + ",".join('"%s":%%%%s' % k for k, *_ in CONTROLLER_FIELDS)
              + ',"saturated":%%s}')
-    tmpl = "{" + _STAMP + ',"joints":[' + ",".join(joint % nm for nm in c.joint_names) + "]}"
+    tmpl = ("{" + _STAMP + ',"joints":[' + ",".join(joint % nm for nm in c.joint_names) + ']'
+            + ',"F_hat":' + _XYZ + "}")
     values = [getattr(rec, attr)[rows] for _, attr, _ in CONTROLLER_FIELDS]
     sat = rec.saturated[rows]
     cols, units = [], []
@@ -466,6 +467,8 @@ def encode_controller(c: CycleFrame) -> ColumnMessages:
         units.extend(unit for *_, unit in CONTROLLER_FIELDS)
         cols.append(sat[:, j])
         units.append(None)
+    cols.extend(np.asarray(rec.F_hat, np.float64)[rows].T)
+    units.extend(["N"] * 3)
     return _stamped(c, rows, tmpl, cols, units)
 
 
@@ -738,7 +741,7 @@ class Topic:
             raise ValueError(f"topic {self.name}: rate {self.rate!r}, not one of {RATES}")
 
 
-_JOINT_READS = ("t", "energy", "q", "dq", "tau_applied", "q_link", "dq_link", "q_ref", "dq_ref", "ddq_ref")
+_JOINT_READS = ("t", "energy", "q", "dq", "tau_applied", "q_link", "dq_link", "q_ref")
 
 # The order is the order of messages with equal log time in the file.
 TOPIC_TABLE: tuple[Topic, ...] = (
@@ -746,9 +749,8 @@ TOPIC_TABLE: tuple[Topic, ...] = (
     Topic("/joint_states", "cycle_runner.JointStates", encode_joint_states, _JOINT_READS, "numeric"),
     Topic("/tool/error", "cycle_runner.ToolError", encode_tool_error, ("t", "tool", "tool_ref"), "numeric"),
     Topic("/contact/force", "cycle_runner.ContactForce", encode_contact_force, ("t", "F_contact"), "numeric"),
-    Topic("/contact/force_estimate", "cycle_runner.ContactForce", encode_push_estimate, ("t", "F_hat"), "numeric"),
     Topic("/controller", "cycle_runner.Controller", encode_controller,
-          ("t", "sigma", "adaptive_gain", "fuzzy", "disturbance", "tau", "saturated"), "numeric"),
+          ("t", "sigma", "adaptive_gain", "fuzzy", "disturbance", "tau", "saturated", "F_hat"), "numeric"),
     Topic("/tf", "foxglove.FrameTransforms", encode_tf, ("t", "q_link"), "scene"),
     Topic("/tool/pose", "foxglove.PoseInFrame", encode_tool_pose, ("t", "tool", "q_link"), "scene"),
     Topic("/tool/reference", "foxglove.PoseInFrame", encode_tool_reference, ("t", "tool_ref", "q_ref"), "scene"),

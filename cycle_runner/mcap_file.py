@@ -17,7 +17,7 @@ the head of the first chunk after their registration (compressed with it), then 
 the footer; it is read back with the mcap library (and, in the tests, with TypeScript
 @mcap/core).
 
-The message indexes (16 bytes a message, uncompressed: 0.70 MB of a default cycle's 1.97 MB) are
+The message indexes (16 bytes a message, uncompressed: 0.54 MB of a default cycle's 1.8 MB) are
 optional in the MCAP spec but kept: Foxglove Studio 1.48 opens a file with chunk indexes
 through @mcap/core's McapIndexedReader, whose ChunkCursor takes a chunk's messages only from
 the MessageIndex records its ChunkIndex points to (loadMessageIndexes; a chunk without them
@@ -40,7 +40,8 @@ from mcap.reader import make_reader
 
 # 2: the numeric topics at a stated resolution (logbook.DECIMALS), the duplicate units dropped.
 # 3: /contact/force without the messages inside its runs of equal values (logbook.held_runs).
-# 4: a decimal less for angles, velocities, accelerations, energy and the adaptive gain.
+# 4: a decimal less for angles, velocities, energy and the adaptive gain; F_hat a field of
+#    /controller (no /contact/force_estimate); no reference velocity and acceleration.
 LOGBOOK_VERSION = "4"
 LIBRARY = f"cycle-runner logbook/{LOGBOOK_VERSION}"
 SCHEMA_DIR = Path(__file__).with_name("foxglove_schemas")

@@ -146,7 +146,7 @@ def test_counts_exact(logged):
     path, _, stats, _ = logged
     assert read_topic_counts(path) == EXPECTED
     assert stats.counts == EXPECTED
-    assert stats.messages == sum(EXPECTED.values()) == 1295
+    assert stats.messages == sum(EXPECTED.values()) == 995
 
 
 def test_early_stop_counts(tmp_path, arm):
@@ -472,7 +472,7 @@ def test_typescript_reader_agrees(logged):
     assert res["indexed"] == py
     assert res["stream"] == py
     assert res["statistics"] == py
-    assert res["messages"] == 1295
+    assert res["messages"] == 995
     assert res["json_errors"] == 0
     assert res["schemas"]["/tf"] == ["foxglove.FrameTransforms", "jsonschema", "json"]
     assert sorted(res["metadata"]) == ["cycle", "fmus", "logbook", "scenario"]
@@ -788,10 +788,10 @@ def _expected_numbers(rec, rows):
     for i, a in enumerate("xyz"):
         out["/tool/error"][f"actual.{a}"] = (rec.tool[rows][:, i], "m")
         out["/tool/error"][f"error_mm.{a}"] = (err_mm[:, i], "mm")
-    for topic, attr in (("/contact/force", "F_contact"), ("/contact/force_estimate", "F_hat")):
-        f = getattr(rec, attr)[rows]
-        out[topic] = {"norm": (np.linalg.norm(f, axis=1), "N")}
-        out[topic].update({f"force.{a}": (f[:, i], "N") for i, a in enumerate("xyz")})
+    f = rec.F_contact[rows]
+    out["/contact/force"] = {"norm": (np.linalg.norm(f, axis=1), "N")}
+    out["/contact/force"].update({f"force.{a}": (f[:, i], "N") for i, a in enumerate("xyz")})
+    out["/controller"].update({f"F_hat.{a}": (rec.F_hat[rows][:, i], "N") for i, a in enumerate("xyz")})
     return out
 
 
@@ -835,7 +835,7 @@ def test_numbers_are_the_record_at_the_stated_resolution(logged, arm):
         return sum(count(v) for v in m.values()) if isinstance(m, dict) else (
             sum(count(v) for v in m) if isinstance(m, list) else int(isinstance(m, float) or type(m) is int))
     numbers = sum(count({k: v for k, v in m.items() if k != "timestamp"}) for t in expected for m in by_topic[t])
-    assert checked == numbers == rec.rows * (1 + 4 * 9 + 4 * 5 + 7 + 4) + 6 * 4
+    assert checked == numbers == rec.rows * (1 + 4 * 7 + 4 * 5 + 3 + 7) + 6 * 4
 
 
 def test_fixed_point_columns_write_their_decimals():

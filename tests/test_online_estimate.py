@@ -217,10 +217,10 @@ def test_f_hat_is_logged_beside_the_push(tmp_path):
     rec.F_hat[:] = np.linspace(0.0, 1.0, rec.rows)[:, None] * [-6.0, -8.0, 0.0]
     path = tmp_path / "cycle-01.mcap"
     write_cycle_file(path, rec, arm, 1, 0, link_transforms=stub_link_transforms)
-    got = [m for topic, schema, _, m in read_messages(path, ["/contact/force_estimate"])]
+    got = [m["F_hat"] for topic, schema, _, m in read_messages(path, ["/controller"])]
     assert len(got) == rec.rows
-    assert got[-1]["force"] == {"x": -6.0, "y": -8.0, "z": 0.0} and got[-1]["norm"] == 10.0
-    assert got[150]["force"]["x"] == round(rec.F_hat[150, 0], DECIMALS["N"])      # the log's resolution
+    assert got[-1] == {"x": -6.0, "y": -8.0, "z": 0.0}
+    assert got[150]["x"] == round(rec.F_hat[150, 0], DECIMALS["N"])      # the log's resolution
 
 
 def test_the_summary_shows_f_hat_and_the_sensor_a_method_needs(capsys):
