@@ -32,6 +32,13 @@ ctypes calls included, as timed): a figure the machine's load does not move. "Al
 calling the raw ctypes prototype the master uses, so they include the ~0.1 us of
 one ctypes call. The process is pinned to one CPU (--no-pin to leave it free).
 
+Measured by `python benchmarks/dof_cost.py` on a quiet 2-core machine (load average 1.5):
+elastic master 13.2 / 18.3 / 22.8 / 25.6 us at 2 / 4 / 6 / 7 joints (slope 2.45 us a joint),
+plant doStep 5.95 / 9.40 / 13.65 / 15.44 us (slope 1.93), controller slope 0.33, the ctypes floor
+4.8-4.9 us; rigid master slope 2.67. The run before it (same command, one 6-joint figure
+disturbed: 39 us) gave the baseline 24b0f46, before the articulated-body algorithm, a master
+slope of 11.75 us a joint (this / baseline 0.34).
+
 Measured by `python benchmarks/dof_cost.py --callgrind --baseline 69fb993` on a shared 2-core
 machine carrying a nice-19 background study and other users (load average 6.6, 5-minute 12.0;
 times inflated, so compare within one run): elastic master 12.9 / 17.4 / 21.7 / 26.1 us at
