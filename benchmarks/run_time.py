@@ -21,7 +21,10 @@ before, the co-simulation slower (30-36 us a step): median pair 1.21x, all pairs
 the writer was niced and /joint_states lost the reference's derivatives and /contact/force_estimate
 became /controller.F_hat: 1.16x and 1.39x (1.27x), 2.03 MB a cycle, the writer 3.99 s. Of the
 writer's CPU time a cycle, zstd with mcap_file.ZSTD_PARAMETERS takes ~0.17 s (level 1: 0.03 s,
-but 0.4 MB more a cycle) and the fixed-point text of the numeric topics ~0.1 s.
+but 0.4 MB more a cycle) and the fixed-point text of the numeric topics ~0.1 s. Tried with
+zstd's fast strategy (level-1-like parameters): the writer 2.49 s, no more than the co-simulation,
+2.23 MB a cycle, and still 1.14-1.50x a pair (median 1.26x): the rest is the last cycle's log,
+which nothing runs beside (~0.3 s of a ~2.7 s bare run), and two processes sharing two cores.
 """
 from __future__ import annotations
 
