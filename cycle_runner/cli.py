@@ -390,12 +390,8 @@ def _write_cycle_layout(run_dir: Path, curve) -> None:
     """The run folder's copy of the per-cycle Foxglove layout, its 3D camera on this run's curve."""
     import json
     from .foxglove_scene import layout_with_camera
-    # layouts/ of the checkout, or its copy installed as the package data cycle_runner.layouts
-    here = Path(__file__).resolve().parent
-    folder = here.parent / "layouts"
-    if not folder.is_dir():
-        folder = here / "layouts"
-    shipped = json.loads((folder / CYCLE_LAYOUT).read_text())
+    from .package_data import shipped_folder
+    shipped = json.loads((shipped_folder("layouts", "layouts") / CYCLE_LAYOUT).read_text())
     (run_dir / CYCLE_LAYOUT).write_text(json.dumps(layout_with_camera(shipped, curve), indent=1) + "\n")
 
 

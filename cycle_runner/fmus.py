@@ -27,17 +27,10 @@ from pathlib import Path
 from typing import Mapping
 
 from . import codegen
+from .package_data import shipped_folder
 from .variables import ModelVariables, controller_variables, plant_variables, player_variables
 
-def _fmu_root() -> Path:
-    """fmu/ of the checkout, or the copy installed as the package data cycle_runner.fmu."""
-    checkout = Path(__file__).resolve().parent.parent / "fmu"
-    if checkout.is_dir():
-        return checkout
-    return Path(__file__).resolve().parent / "fmu"
-
-
-FMU_ROOT = _fmu_root()
+FMU_ROOT = shipped_folder("fmu", "fmu")   # the FMUs' C sources
 
 def _default_build_dir() -> Path:
     """build/fmus/ in a checkout; the user's cache folder for an installed package."""

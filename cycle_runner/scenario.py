@@ -806,11 +806,8 @@ _VEC3 = _Vec(_Num(), 3, desc="a list of 3 numbers [x, y, z]")
 def shipped_robots() -> dict[str, Path]:
     """Robot files shipped with the package, by name (paper_4dof, ...): scenarios/robots/ of
     the checkout, or its copy installed as the package data cycle_runner.robots."""
-    here = Path(__file__).resolve().parent
-    folder = here.parent / "scenarios" / "robots"
-    if not folder.is_dir():
-        folder = here / "robots"
-    return {p.stem: p for p in sorted(folder.glob("*.yaml"))}
+    from .package_data import shipped_folder
+    return {p.stem: p for p in sorted(shipped_folder("scenarios/robots", "robots").glob("*.yaml"))}
 
 
 _ROBOT_NAME = re.compile(r"[A-Za-z0-9_-]+")

@@ -62,11 +62,16 @@ fmi2Status layer_exit_initialization(Instance *inst, const char *function)
     return status;
 }
 
+fmi2Status layer_change_state(Instance *inst, const char *function, int mask, int state)
+{
+    if (!layer_allowed(inst, function, mask)) return fmi2Error;
+    inst->d.state = state;
+    return fmi2OK;
+}
+
 fmi2Status layer_terminate(Instance *inst, const char *function)
 {
-    if (!layer_allowed(inst, function, MASK_Terminate)) return fmi2Error;
-    inst->d.state = STATE_TERMINATED;
-    return fmi2OK;
+    return layer_change_state(inst, function, MASK_Terminate, STATE_TERMINATED);
 }
 
 fmi2Status layer_reset(Instance *inst, const char *function)

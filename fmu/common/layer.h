@@ -42,6 +42,9 @@
 /* 1 if the instance exists and its state is in `mask`; else 0, logged as an illegal call
  * sequence. */
 int layer_allowed(Instance *inst, const char *function, int mask);
+/* A call that only moves the instance to `state`, where `mask` allows it: fmi2OK, else
+ * fmi2Error (layer_allowed). */
+fmi2Status layer_change_state(Instance *inst, const char *function, int mask, int state);
 
 /* ---- the instance's life ---- */
 

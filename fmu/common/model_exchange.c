@@ -9,16 +9,12 @@
 #if N_STATES > 0
 fmi2Status layer_enter_event_mode(Instance *inst, const char *function)
 {
-    if (!layer_allowed(inst, function, MASK_EnterEventMode)) return fmi2Error;
-    inst->d.state = STATE_EVENT_MODE;
-    return fmi2OK;
+    return layer_change_state(inst, function, MASK_EnterEventMode, STATE_EVENT_MODE);
 }
 
 fmi2Status layer_enter_continuous_time_mode(Instance *inst, const char *function)
 {
-    if (!layer_allowed(inst, function, MASK_EnterContinuousTimeMode)) return fmi2Error;
-    inst->d.state = STATE_CONTINUOUS_TIME;
-    return fmi2OK;
+    return layer_change_state(inst, function, MASK_EnterContinuousTimeMode, STATE_CONTINUOUS_TIME);
 }
 
 fmi2Status layer_set_time(Instance *inst, const char *function, double time)
