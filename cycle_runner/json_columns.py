@@ -138,28 +138,36 @@ def _fixed_chars(x: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
     with np.errstate(invalid="ignore", over="ignore"):
         scaled = np.rint(x * 10.0 ** d)
         fits = np.isfinite(scaled) & (np.abs(scaled) < 10.0 ** _FIXED_DIGITS)
-    m = np.where(fits, scaled, 0.0).astype(np.int64)
-    neg = m < 0
-    m = np.abs(m)
-    digits = max(d + 1, len(str(int(m.max()))) if len(m) else 1)
+    m = np.abs(np.where(fits, scaled, 0.0))
+    neg = fits & (scaled < 0)                      # rint(-0.4) is -0.0: not negative
+    top = int(m.max()) if len(m) else 0
+    digits = max(d + 1, len(str(top)))
+    # Digits two at a time from the "00".."99" table, in uint32 where the values allow
+    # (all the log's columns): a third of the time of one digit at a time in int64.
+    v = m.astype(np.uint32 if top < 2 ** 32 else np.uint64)
+    hundred = v.dtype.type(100)
+    pairs = (digits + 1) // 2
+    chars = np.empty((len(m), 2 * pairs), np.uint8)
+    for k in range(pairs - 1, -1, -1):
+        q = v // hundred
+        chars[:, 2 * k:2 * k + 2] = _PAIRS[v - q * hundred][:, None].view(np.uint8)
+        v = q
+    chars = chars[:, 2 * pairs - digits:]
+    # leading zeros -> spaces, but "0." before the decimals stays: a row shows its own
+    # digits, at least d + 1
+    shown = np.searchsorted(10 ** np.arange(1, digits, dtype=np.int64), m, side="right") + 1
+    first = digits - np.maximum(shown, d + 1)      # the first digit's column among the digits
+    chars[np.arange(digits) < first[:, None]] = _SPACE
     sign = 1 if neg.any() else 0
-    point = 1 if d else 0
-    w = sign + digits + point
-    out = np.full((len(m), w), _SPACE, np.uint8)
-    pow10 = 10 ** np.arange(digits - 1, -1, -1, dtype=np.int64)
-    dig = (m[:, None] // pow10) % 10
-    chars = (dig + _ZERO).astype(np.uint8)
-    # leading zeros -> spaces, but "0." before the decimals stays
-    lead = np.cumsum(dig, axis=1) == 0
-    lead[:, digits - d - 1:] = False
-    chars[lead] = _SPACE
     int_part = digits - d
+    out = np.empty((len(m), sign + digits + (1 if d else 0)), np.uint8)
+    if sign:
+        out[:, 0] = _SPACE
     out[:, sign:sign + int_part] = chars[:, :int_part]
     if d:
         out[:, sign + int_part] = _DOT
         out[:, sign + int_part + 1:] = chars[:, int_part:]
     if sign:
-        first = lead.sum(axis=1)                   # the first digit's column among the digits
         rows = np.flatnonzero(neg)
         out[rows, first[rows]] = _MINUS            # just left of it (column `first` of out)
     return out, fits
