@@ -882,18 +882,23 @@ def cycle_records(c: CycleFrame, channel_ids: Mapping[str, int]):
             if not np.array_equal(cm.times, times):
                 raise ValueError(f"column topic {name} has other rows than {column_topics[0][1]}")
         cache: dict = {}
-        widths = [MESSAGE_HEADER_SIZE + message_length(cm.columns, cache) for *_, cm in column_topics]
-        topic_off = np.cumsum([0] + widths[:-1]).astype(np.int64)
-        # Rendered straight into the block: row k holds every column topic's record at row k.
+        # The topics that leave messages out (held runs) are rendered apart and their records
+        # spliced into the rows at their place: cutting the left-out cells from the block
+        # would copy all of its ~18 MB (half the rendering's time).
+        dense = [ct for ct in column_topics if ct[3].kept is None]
+        held = [(t, ct) for t, ct in enumerate(column_topics) if ct[3].kept is not None]
+        widths = [MESSAGE_HEADER_SIZE + message_length(cm.columns, cache) for *_, cm in dense]
+        topic_off = np.cumsum([0] + widths).astype(np.int64)      # [D]: the row's width
+        # Rendered straight into the block: row k holds every dense topic's record at row k.
         # The cycles of a run share their shapes and log times (one origin, the same steps), so
         # the last block is kept: its headers, time stamps and constant text stay, and only
         # the values are written again.
-        key = (tuple(cm.columns.template for *_, cm in column_topics),
-               tuple(cid for _, _, cid, _ in column_topics),
-               tuple(slot_widths(cm.columns, cache) for *_, cm in column_topics))
+        key = (tuple(cm.columns.template for *_, cm in dense),
+               tuple(cid for _, _, cid, _ in dense),
+               tuple(slot_widths(cm.columns, cache) for *_, cm in dense))
         kept = _BLOCKS.get(key)
         same = kept is not None and np.array_equal(kept[0], times)
-        block = kept[1] if same else np.empty((len(times), sum(widths)), np.uint8)
+        block = kept[1] if same else np.empty((len(times), int(topic_off[-1])), np.uint8)
         if not same:
             _BLOCKS.clear()
             _BLOCKS[key] = (times.copy(), block)
@@ -905,64 +910,79 @@ def cycle_records(c: CycleFrame, channel_ids: Mapping[str, int]):
             return render(cm.columns, block[:, o + MESSAGE_HEADER_SIZE:o + w], cache, values_only=same)[1]
         # each topic writes its own columns of the block: two threads share the topics
         jobs = [worker_pool().submit(fill, cid, cm, o, w)
-                for (_, _, cid, cm), o, w in zip(column_topics, topic_off.tolist(), widths)]
+                for (_, _, cid, cm), o, w in zip(dense, topic_off.tolist(), widths)]
+        held_jobs = [worker_pool().submit(render, ct[3].columns, None, cache) for _, ct in held]
         for job in jobs:
             fits &= job.result()
+        held_texts = []
+        for job in held_jobs:
+            text, f = job.result()
+            held_texts.append(text)
+            fits &= f
         good_times = times[fits]
         if not fits.all():
             block = block[fits]
-        keeps = np.column_stack([cm.kept_mask() for *_, cm in column_topics])     # (rows, topics)
         bad = np.flatnonzero(~fits).tolist()
-        for t, (order, name, cid, cm) in enumerate(column_topics):
+        for order, name, cid, cm in column_topics:
+            keep = cm.kept_mask()
             for i, data in zip(bad, render_rows_text(cm.columns, bad)):
-                if keeps[i, t]:
+                if keep[i]:
                     sparse.append((int(times[i]), order, cid, message_record(cid, int(times[i]), data)))
-        kept_cells = keeps[fits]                                                  # (block rows, topics)
+        good_row = np.cumsum(fits) - 1            # a row's place among the block's rows
         first_order = column_topics[0][0]
-        block_cids = np.array([cid for _, _, cid, _ in column_topics], np.int64)
+        block_cids = np.array([cid for _, _, cid, _ in dense], np.int64)
     else:
         good_times = np.zeros(0, np.int64)
         block = np.zeros((0, 0), np.uint8)
-        topic_off = block_cids = np.zeros(0, np.int64)
-        kept_cells = np.zeros((0, 0), bool)
-        widths = []
+        topic_off = np.zeros(1, np.int64)
+        block_cids = np.zeros(0, np.int64)
+        held, held_texts, good_row, fits = [], [], np.zeros(0, np.int64), np.zeros(0, bool)
         first_order = len(TOPIC_TABLE)
     sparse.sort(key=lambda m: (m[0], m[1]))
-    G = block.shape[0]
-    widths_a = np.asarray(widths, np.int64)
-    if kept_cells.all():
-        flat = block.reshape(-1)
-        cell_off = np.broadcast_to(topic_off, kept_cells.shape)
-    else:
-        # the records left out (held_runs) are cut from the block's rows
-        flat = block[np.repeat(kept_cells, widths_a, axis=1)]
-        cell = kept_cells * widths_a
-        cell_off = np.cumsum(cell, axis=1) - cell
-    # each block row's first byte in flat (row_base[G]: its length)
-    row_base = np.concatenate([[0], np.cumsum(kept_cells @ widths_a)]).astype(np.int64)
+    G, W = block.shape[0], int(topic_off[-1])
+    flat = block.reshape(-1)
+    row_base = np.arange(G + 1, dtype=np.int64) * W      # each block row's first byte in flat
+    # What goes in between the block's bytes, each at its byte in flat (``ins``): the other
+    # topics' messages before or after a row (by log time, then table order against the
+    # row's column topics, written at the first one's place), and the held topics' records
+    # inside their row, after the dense topics that come before them in the table.
     lt_s = np.array([m[0] for m in sparse], np.int64)
     ord_s = np.array([m[1] for m in sparse], np.int64)
-    # where each sparse record goes among the block's rows (before row pos)
     pos = np.where(ord_s < first_order, np.searchsorted(good_times, lt_s, "left"),
                    np.searchsorted(good_times, lt_s, "right")).astype(np.int64)
-    sizes = np.array([len(m[3]) for m in sparse], np.int64)
-    sparse_off = row_base[pos] + np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
-    inserted = np.cumsum(np.bincount(pos, weights=sizes, minlength=G + 1)).astype(np.int64)
-    row_off = row_base[:G] + inserted[:G]
-    offsets = np.concatenate([(row_off[:, None] + cell_off)[kept_cells], sparse_off])
-    channels = np.concatenate([np.broadcast_to(block_cids, kept_cells.shape)[kept_cells],
-                               np.array([m[2] for m in sparse], np.int64)])
-    log_times = np.concatenate([np.broadcast_to(good_times[:, None], kept_cells.shape)[kept_cells], lt_s])
+    items = list(sparse)
+    ins = [row_base[pos]]
+    for (t, (order, _, cid, cm)), text in zip(held, held_texts):
+        rows = np.flatnonzero(cm.kept_mask() & fits)
+        recs = np.hstack([message_headers(cid, times[rows], text.shape[1]), text[rows]])
+        dense_before = sum(1 for ct in column_topics[:t] if ct[3].kept is None)
+        ins.append(row_base[good_row[rows]] + topic_off[dense_before])
+        items.extend((int(lt), order, cid, r.tobytes()) for lt, r in zip(times[rows].tolist(), recs))
+    ins = np.concatenate(ins) if items else np.zeros(0, np.int64)
+    lts = np.array([m[0] for m in items], np.int64)
+    if held:    # merge the held records in: by place, then log time, then table order
+        by = np.lexsort((np.array([m[1] for m in items], np.int64), lts, ins))
+        items = [items[k] for k in by.tolist()]
+        ins, lts = ins[by], lts[by]
+    sizes = np.array([len(m[3]) for m in items], np.int64)
+    before = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)    # bytes inserted before item k
+    # a block cell at byte P of flat moves by the items inserted at or before P
+    cells = (row_base[:G, None] + topic_off[None, :-1]).reshape(-1)
+    cell_offsets = cells + before[np.searchsorted(ins, cells, "right")]
+    offsets = np.concatenate([cell_offsets, ins + before[:-1]])
+    channels = np.concatenate([np.broadcast_to(block_cids, (G, len(block_cids))).reshape(-1),
+                               np.array([m[2] for m in items], np.int64)])
+    log_times = np.concatenate([np.repeat(good_times, len(block_cids)), lts])
     order = np.argsort(offsets, kind="stable")
     pieces = []
     cur = 0
-    for p, m in zip(pos.tolist(), sparse):
+    for p, m in zip(ins.tolist(), items):
         if p > cur:
-            pieces.append(flat[row_base[cur]:row_base[p]])
+            pieces.append(flat[cur:p])
             cur = p
         pieces.append(m[3])
-    if cur < G:
-        pieces.append(flat[row_base[cur]:])
+    if cur < flat.size:
+        pieces.append(flat[cur:])
     return b"".join(pieces), offsets[order], channels[order], log_times[order], counts
 
 
