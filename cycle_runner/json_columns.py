@@ -131,6 +131,15 @@ def float_texts(x: np.ndarray) -> tuple[list[str], np.ndarray]:
     return [text[i:i + FLOAT_WIDTH] for i in range(0, len(text), FLOAT_WIDTH)], fits
 
 
+def fixed_texts(x: np.ndarray, d: int) -> tuple[list[str], np.ndarray]:
+    """(N,) floats -> (their fixed-point texts with d decimals, right-aligned with spaces to
+    the widest, (N,) bool: each fits)."""
+    chars, fits = _fixed_chars(np.ravel(x), d)
+    w = chars.shape[1]
+    text = chars.tobytes().decode()
+    return [text[i:i + w] for i in range(0, len(text), w)], fits
+
+
 def _fixed_chars(x: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
     """(M,) floats -> ((M, w) uint8 fixed-point text with d decimals, right-aligned to the
     widest row, (M,) bool: the row fits). ``-0.000`` is written ``0.000``."""
@@ -293,7 +302,9 @@ def drop_nulls(text: str) -> str:
     return _NULL_FIELD[1].sub("", _NULL_FIELD[0].sub("", text))
 
 
-def _text(v, d: int | None) -> str:
+def number_text(v, d: int | None) -> str:
+    """One value as the JSON text of render_rows_text: ``true``/``false``, an integer, ``null``
+    (non-finite), ``%.9g`` (d None) or ``%.{d}f`` without a ``-0.00``."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int):
@@ -314,7 +325,7 @@ def render_rows_text(cols: Columns, rows: Sequence[int]) -> list[bytes]:
         return []
     lists = [np.asarray(c)[rows].tolist() for c in cols.columns]
     tmpl, decs = cols.template, cols.decimals
-    return [drop_nulls(tmpl % tuple(_text(col[k], d) for col, d in zip(lists, decs))).encode()
+    return [drop_nulls(tmpl % tuple(number_text(col[k], d) for col, d in zip(lists, decs))).encode()
             for k in range(len(rows))]
 
 

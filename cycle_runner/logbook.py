@@ -32,7 +32,8 @@ reference curve and the tool error magnified ERROR_MAGNIFICATION times: SceneEnt
 delivers each topic's latest message before the seek point, so they stay shown); "events",
 the /log events (cycle start and end, saturation on and off); "blocks", every
 PATH_BLOCK_S among the scene rows (the traced path's history, see :func:`encode_scene_path`).
-Decimated topics take rows ``0, s, 2s, ...`` plus the last row.
+Decimated topics take rows ``0, s, 2s, ...`` plus the last row. The numeric topics' numbers
+are at the resolution of their unit (DECIMALS), the scene topics' at SCENE_FORMAT's (1 um).
 Non-finite values are left out of the numeric topics' messages (the key is absent: JSON has
 no NaN, and Foxglove Studio 1.48's JSON-schema reader rejects a ``["number", "null"]`` type, so
 the schemas say ``"number"`` and do not require the numeric fields) and the scene rows
@@ -43,6 +44,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -53,8 +55,8 @@ import numpy as np
 
 from . import foxglove_scene as scene
 from .foxglove_scene import BASE_FRAME, CONTACT_COLOR, TOOL_FRAME
-from .json_columns import (Columns, float_texts, message_length, render, render_all, render_rows_text,
-                           slot_widths)
+from .json_columns import (Columns, fixed_texts, float_texts, message_length, number_text,
+                           render, render_all, render_rows_text, slot_widths)
 from .mcap_file import (LIBRARY, LOGBOOK_VERSION, MESSAGE_HEADER_SIZE, SCHEMA_DIR, CycleLog, message_headers,
                         message_record, official_schema_bytes, read_messages, read_topic_counts,
                         remove_stale_parts, worker_pool)
@@ -97,6 +99,10 @@ CONTROLLER_FIELDS = (
     ("sigma", "sigma", "sigma"), ("adaptive_gain", "adaptive_gain", "gain"), ("fuzzy", "fuzzy", "N m"),
     ("disturbance", "disturbance", "N m"), ("tau", "tau", "N m"),
 )
+# The scene topics' numbers (positions and lengths in m, quaternion components) in fixed point
+# at the positions' resolution, 1 um (and 1e-6 a quaternion component, about 2 urad): finer
+# digits draw nothing at any zoom of the 3D panel and cost a sixth of the cycle's bytes.
+SCENE_FORMAT = "%%.%df" % DECIMALS["m"]
 # A scene row is drawn only where all of these are finite.
 SCENE_ROW_FIELDS = ("q_link", "q_ref", "tool", "tool_ref", "F_contact")
 
@@ -177,15 +183,23 @@ def schema_bytes(name: str, schema_dir: Path | None = None) -> bytes:
 _BAD = {"nan", "inf", "-inf", "NaN", "Infinity", "-Infinity"}
 
 
+_FIXED_FORMAT = re.compile(r"%\.(\d+)f")
+
+
 def _strs(a: np.ndarray, fmt: str) -> list[str]:
-    """Row-major list of number strings of ``a``; non-finite values -> ``null``. With the
-    default fmt "%.9g", json_columns' fixed-width text (the same 9 digits, vectorised)."""
+    """Row-major list of number strings of ``a``; non-finite values -> ``null``. A fixed-point
+    fmt (``"%.6f"``, the default SCENE_FORMAT) or "%.9g" is json_columns' fixed-width text
+    (vectorised; no ``-0.000000``); any other fmt is Python's."""
     flat = np.ascontiguousarray(a, dtype=np.float64).ravel()
-    if fmt == "%.9g" and len(flat):
-        chars, fits = float_texts(flat)
+    fixed = _FIXED_FORMAT.fullmatch(fmt)
+    if len(flat) and (fixed or fmt == "%.9g"):
+        chars, fits = fixed_texts(flat, int(fixed.group(1))) if fixed else float_texts(flat)
         if fits.all():
             return chars
-    out = list(map(fmt.__mod__, flat.tolist()))
+    if fixed:
+        out = [number_text(v, int(fixed.group(1))) for v in flat.tolist()]
+    else:
+        out = list(map(fmt.__mod__, flat.tolist()))
     if not np.isfinite(flat).all():
         out = ["null" if s in _BAD else s for s in out]
     return out
@@ -221,7 +235,7 @@ class CycleFrame:
     arm: Any
     cycle_index: int
     capacity: int                    # rows allocated: the cycle's planned rows
-    fmt: str                         # number format, e.g. "%.9g"
+    fmt: str                         # the scene topics' number format, e.g. "%.6f"
     origin: int                      # ns
     dt: float                        # s, the median row spacing (0 below two rows)
     log_times: np.ndarray            # (rows,) int64 ns
@@ -294,7 +308,7 @@ class CycleFrame:
 def cycle_frame(record: CycleRecord, arm, cycle_index: int, log_time_origin_ns: int, *,
                 scene_rate_hz: float = 50.0, numeric_rate_hz: float | None = None,
                 link_transforms: Callable | None = None,
-                float_format: str = "%.9g", force_arrow_m_per_n: float = 0.005,
+                float_format: str = SCENE_FORMAT, force_arrow_m_per_n: float = 0.005,
                 max_saturation_events: int = 50) -> CycleFrame:
     """The CycleFrame of ``record``'s filled rows (options: see :func:`encode_cycle`)."""
     rec = record.done()
@@ -790,7 +804,7 @@ class CycleLogStats:
 
 def _frame(record: CycleRecord, arm, cycle_index: int, log_time_origin_ns: int, *,
            scene_rate_hz: float = 50.0, numeric_rate_hz: float | None = None,
-           link_transforms: Callable | None = None, float_format: str = "%.9g",
+           link_transforms: Callable | None = None, float_format: str = SCENE_FORMAT,
            force_arrow_m_per_n: float = 0.005, max_saturation_events: int = 50) -> tuple[CycleFrame, dict[str, str]]:
     c = cycle_frame(record, arm, cycle_index, log_time_origin_ns, scene_rate_hz=scene_rate_hz,
                     numeric_rate_hz=numeric_rate_hz, link_transforms=link_transforms,
@@ -828,7 +842,7 @@ def encode_cycle(record: CycleRecord, arm, cycle_index: int, log_time_origin_ns:
     same messages :func:`write_cycle` writes; for tests and inspection.
 
     Options: scene_rate_hz (50), numeric_rate_hz (None: every row), link_transforms,
-    float_format (of the scene topics, "%.9g"), force_arrow_m_per_n, max_saturation_events.
+    float_format (of the scene topics, SCENE_FORMAT: "%.6f"), force_arrow_m_per_n, max_saturation_events.
     Uses rows ``[:record.rows]`` only. ``link_transforms(arm, q) -> (n, 4, 4)`` must give
     the poses of frames link1..linkn in the base frame (default: cycle_runner.robot's).
     """

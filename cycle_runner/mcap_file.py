@@ -42,7 +42,8 @@ from mcap.reader import make_reader
 # 3: /contact/force without the messages inside its runs of equal values (logbook.held_runs).
 # 4: a decimal less for angles, velocities, energy and the adaptive gain; F_hat a field of
 #    /controller (no /contact/force_estimate); no reference velocity and acceleration.
-LOGBOOK_VERSION = "4"
+# 5: the scene topics' numbers in fixed point at 1e-6 (logbook.SCENE_FORMAT), not 9 digits.
+LOGBOOK_VERSION = "5"
 LIBRARY = f"cycle-runner logbook/{LOGBOOK_VERSION}"
 SCHEMA_DIR = Path(__file__).with_name("foxglove_schemas")
 
@@ -59,20 +60,21 @@ def official_schema_bytes(name: str, schema_dir: Path | None = None) -> bytes:
 
 
 COMPRESSIONS = ("zstd", "lz4", "none")
-# Measured by benchmarks/log_cost.py and a sweep of zstd's parameters on the default cycle's
-# 21 MB of records: zstd's fast levels find few of the matches of these fixed-width rows
-# (level 1 2.0 MB of chunks in 0.03 s of CPU time a cycle, level 3 2.3, level 9 1.6 in 0.4 s).
-# A row's fields line up with the previous row's a row width back (about 2.2 kB), so the search needs only the
-# most recent position of a few bytes: zstd's lazy2 with a small hash table (2**13 entries: it
-# keeps the latest position, the previous row's), one search and matches of 6 bytes or more
-# (shorter ones cost more than the digits they replace) gives 1.42 MB in 0.16 s, against 1.47-1.54
-# MB with 2**15-2**17 entries and the optimal parsers' 1.37-1.51 MB in 1.8-2.9 s. A reader
-# decompresses it as fast as level 1. lz4 gives more than twice the bytes.
+# Measured by a sweep of zstd's parameters on the default cycle's 17.6 MB of records (CPU time
+# a cycle, bytes of chunks): level 1 0.023 s, 1.39 MB; greedy (strategy 3) 0.080 s, 1.25 MB;
+# lazy2 0.12 s, 1.06 MB; the optimal parsers 1.8-2.9 s for 1.0-1.1 MB. These fixed-width rows
+# line a field up with itself a row back (about 1.8 kB), so a small hash table (2**13 entries:
+# it keeps the latest position, the previous row's) and matches of 7 bytes or more (shorter
+# ones cost more than the digits they replace) do best for every strategy. The writer must keep
+# pace with the co-simulation beside it (about 0.2 s a cycle on one core,
+# benchmarks/run_time.py): greedy does, at 1.84 MB a cycle with the message indexes, where
+# lazy2 (1.65 MB) falls behind by its 0.04 s a cycle and level 1 would pass 2 MB. A reader
+# decompresses any of them as fast as level 1. lz4 gives more than twice the bytes.
 # The chunk size hardly changes bytes or time (1, 4, 16 MiB within 3 %), but a player reads
 # and decompresses a whole chunk for any message in it: 1 MiB keeps Foxglove's seeks and plot
 # loading cheap.
-ZSTD_PARAMETERS = dict(window_log=20, chain_log=12, hash_log=13, search_log=1, min_match=6,
-                       target_length=16, strategy=5)   # 5: zstd's lazy2
+ZSTD_PARAMETERS = dict(window_log=20, chain_log=6, hash_log=13, search_log=1, min_match=7,
+                       target_length=16, strategy=3)   # 3: zstd's greedy
 DEFAULT_CHUNK_SIZE = 1 << 20
 
 

@@ -29,6 +29,9 @@ TESTS = Path(__file__).resolve().parent
 from _mcap_checks import OFFICIAL, SCHEMAS, VENDORED, node_counts  # noqa: E402
 LAYOUT = ROOT / "layouts" / "cycle-runner.foxglove-layout.json"
 ORIGIN = 1_700_000_000_000_000_000
+# A scene topic's number is its value rounded to 1e-6 (logbook.SCENE_FORMAT, "%.6f"): within
+# half of it (and the float64 rounding of the value itself).
+SCENE_ROUNDING = 0.5e-6 + 1e-15
 STEPS = 300
 
 
@@ -277,10 +280,12 @@ def test_tf_chain_reproduces_forward_kinematics(logged, arm):
         A[:3, 3] = [t["translation"][k] for k in "xyz"]
         T = T @ A
     ref = stub_link_transforms(arm, rec.q_link[row])
-    assert np.abs(T[:3, 3] - rec.tool[row]).max() < 1e-7
-    assert np.abs(T[:3, :3] - ref[-1][:3, :3]).max() < 1e-7
+    # to the scene topics' resolution (SCENE_ROUNDING for each number) compounded over the
+    # chain's five transforms: a few um, a few urad
+    assert np.abs(T[:3, 3] - rec.tool[row]).max() < 3e-6
+    assert np.abs(T[:3, :3] - ref[-1][:3, :3]).max() < 1e-5
     pose = [m[3] for m in msgs if m[0] == "/tool/pose"][7]["pose"]
-    assert np.abs(np.array([pose["position"][k] for k in "xyz"]) - rec.tool[row]).max() < 1e-9
+    assert np.abs(np.array([pose["position"][k] for k in "xyz"]) - rec.tool[row]).max() <= SCENE_ROUNDING
 
 
 def test_link_entities_end_at_their_frame_origins(logged, arm):
@@ -319,11 +324,11 @@ def test_contact_arrow_and_path(logged):
     for k in range(16):
         line = path[k]["entities"][0]["lines"][0]
         pts = np.array([(p["x"], p["y"], p["z"]) for p in line["points"]])
-        assert np.abs(pts - rec.tool[rows[:k + 1]]).max() < 1e-9
+        assert np.abs(pts - rec.tool[rows[:k + 1]]).max() <= SCENE_ROUNDING
         assert line["scale_invariant"] and line["thickness"] == 3.0
     (hist,) = [m[3] for m in msgs if m[0] == "/scene/path_history"]
     (p,) = hist["entities"][0]["lines"][0]["points"]
-    assert np.abs(np.array([p["x"], p["y"], p["z"]]) - rec.tool[0]).max() < 1e-9
+    assert np.abs(np.array([p["x"], p["y"], p["z"]]) - rec.tool[0]).max() <= SCENE_ROUNDING
 
 
 def test_path_and_history_show_the_whole_path_traced_so_far(arm):
@@ -346,7 +351,7 @@ def test_path_and_history_show_the_whole_path_traced_so_far(arm):
         recent = points(text)
         assert h[-1] == recent[0]
         got = np.array(h + recent[1:])
-        assert got.shape == (k + 1, 3) and np.abs(got - rec.tool[c.scene_rows[:k + 1]]).max() < 1e-9
+        assert got.shape == (k + 1, 3) and np.abs(got - rec.tool[c.scene_rows[:k + 1]]).max() <= SCENE_ROUNDING
 
 
 def test_magnified_error_trace_and_colours(logged):
@@ -362,12 +367,12 @@ def test_magnified_error_trace_and_colours(logged):
     rows = list(range(0, 300, 20)) + [299]
     pts = np.array([(p["x"], p["y"], p["z"]) for p in ent["lines"][0]["points"]])
     want = rec.tool_ref[rows] + 10.0 * (rec.tool[rows] - rec.tool_ref[rows])
-    assert pts.shape == (16, 3) and np.abs(pts - want).max() < 1e-8
+    assert pts.shape == (16, 3) and np.abs(pts - want).max() <= SCENE_ROUNDING
     (label,) = ent["texts"]
     assert label["text"] == "tool error x10"
     k = int(np.argmax(np.linalg.norm(rec.tool[rows] - rec.tool_ref[rows], axis=1)))
     at = label["pose"]["position"]
-    assert np.abs(np.array([at["x"], at["y"], at["z"] - 0.015]) - want[k]).max() < 1e-8
+    assert np.abs(np.array([at["x"], at["y"], at["z"] - 0.015]) - want[k]).max() <= SCENE_ROUNDING
     colour = ent["lines"][0]["color"]
     assert (colour["r"], colour["g"], colour["b"]) == ERROR_COLOR
     path_colour = [m[3] for m in msgs if m[0] == "/scene/path"][3]["entities"][0]["lines"][0]["color"]
