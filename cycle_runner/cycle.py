@@ -230,6 +230,7 @@ class AssemblyRun:
         if self.log_enabled and run_dir is not None:
             from .log_writer import LogWriter
             self._log_writer = LogWriter()
+            self._log_writer.warm_up(self.nominal, n)
         self._unsettled: dict[int, tuple] = {}      # cycle -> (its PendingLog, its state snapshot)
         self._submitted: dict[int, float] = {}      # cycle -> when its log was handed over
         self._ended = 0.0                           # when the last run_cycle returned

@@ -28,11 +28,14 @@ import signal
 import struct
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Iterable, Mapping
+
+import numpy as np
 
 _PR_SET_PDEATHSIG = 1
 NICENESS = 10          # the writer process's nice value above the run's
@@ -94,6 +97,7 @@ class LogWriter:
         self._sent = 0
         self._answers: dict[int, tuple] = {}
         self._read = 0
+        self._warm_ups: list[int] = []        # requests whose answers nobody waits for
         # the caller's module path first: the records' pickles name its functions and classes
         _send(self._proc.stdin, list(sys.path))
 
@@ -115,6 +119,20 @@ class LogWriter:
             self._sent += 1
         return PendingLog(Path(path), self, number)
 
+    def warm_up(self, arm, ndof: int) -> None:
+        """Have the writer process write a 3-row cycle of ``arm`` to a file of its own, removed
+        after: its imports and first calls then happen beside the run's set-up and first
+        cycle, not in the first cycle's log (which took 0.05-0.1 s longer than the next)."""
+        from .record import CycleRecord
+        rec = CycleRecord.allocate(3, ndof)          # zeros
+        rec.t[:] = np.arange(3) * 1e-3
+        rec.rows = 3
+        with self._send_lock:
+            number = self._sent
+            _send(self._proc.stdin, (None, rec, arm, 1, 0, {}, [], {}))
+            self._sent += 1
+        self._warm_ups.append(number)
+
     def _answer(self, number: int) -> tuple[Any, float]:
         with self._read_lock:
             while number not in self._answers:
@@ -124,6 +142,9 @@ class LogWriter:
                 self._answers[self._read] = got
                 self._read += 1
             ok, value, seconds = self._answers.pop(number)
+            for k in [k for k in self._warm_ups if k in self._answers]:
+                self._answers.pop(k)
+                self._warm_ups.remove(k)
         if not ok:
             raise value
         return value, seconds
@@ -168,8 +189,12 @@ def _serve(parent_pid: int) -> int:
         try:
             path, record, arm, cycle_index, origin, metadata, attachments, options = pickle.loads(data)
             del data
-            stats = write_cycle_file(path, record, arm, cycle_index, origin, metadata=metadata,
-                                     attachments=attachments, **options)
+            if path is None:                 # a warm-up (LogWriter.warm_up): a file of its own
+                with tempfile.TemporaryDirectory(prefix="cycle-runner-warm-up-") as tmp:
+                    stats = write_cycle_file(Path(tmp) / "warm-up.mcap", record, arm, cycle_index, origin)
+            else:
+                stats = write_cycle_file(path, record, arm, cycle_index, origin, metadata=metadata,
+                                         attachments=attachments, **options)
             answer = (True, stats, time.perf_counter() - t0)
             del record
         except Exception as e:               # the run re-raises it where it waits
