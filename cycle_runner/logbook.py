@@ -901,7 +901,11 @@ def cycle_records(c: CycleFrame, channel_ids: Mapping[str, int]):
         # would copy all of its ~18 MB (half the rendering's time).
         dense = [ct for ct in column_topics if ct[3].kept is None]
         held = [(t, ct) for t, ct in enumerate(column_topics) if ct[3].kept is not None]
-        widths = [MESSAGE_HEADER_SIZE + message_length(cm.columns, cache) for *_, cm in dense]
+        # Formatting the columns is most of the rendering: it happens here, on both threads
+        # (into ``cache``, where the time stamps shared by the topics are formatted once), and
+        # the fills below copy the texts into the block.
+        widths = [MESSAGE_HEADER_SIZE + job.result() for job in
+                  [worker_pool().submit(message_length, cm.columns, cache) for *_, cm in dense]]
         topic_off = np.cumsum([0] + widths).astype(np.int64)      # [D]: the row's width
         # Rendered straight into the block: row k holds every dense topic's record at row k.
         # The cycles of a run share their shapes and log times (one origin, the same steps), so
