@@ -142,33 +142,38 @@ def fixed_texts(x: np.ndarray, d: int) -> tuple[list[str], np.ndarray]:
 
 def _fixed_chars(x: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
     """(M,) floats -> ((M, w) uint8 fixed-point text with d decimals, right-aligned to the
-    widest row, (M,) bool: the row fits). ``-0.000`` is written ``0.000``."""
+    widest row, (M,) bool: the row fits). ``-0.000`` is written ``0.000``.
+
+    Whole columns at a time in plain arithmetic (no table look-up, sort or 2-D mask: those
+    cost 5 times as much in numpy): the digits two at a time, the leading zeros and the minus
+    sign one digit column at a time."""
     x = np.asarray(x, np.float64)
     with np.errstate(invalid="ignore", over="ignore"):
         scaled = np.rint(x * 10.0 ** d)
-        fits = np.isfinite(scaled) & (np.abs(scaled) < 10.0 ** _FIXED_DIGITS)
-    m = np.abs(np.where(fits, scaled, 0.0))
-    neg = fits & (scaled < 0)                      # rint(-0.4) is -0.0: not negative
+        m = np.abs(scaled)
+        fits = m < 10.0 ** _FIXED_DIGITS           # False for NaN and inf
+    every = bool(fits.all())
+    if not every:
+        m[~fits] = 0.0
+    neg = scaled < 0                               # rint(-0.4) is -0.0: not negative
+    if not every:
+        neg &= fits
     top = int(m.max()) if len(m) else 0
     digits = max(d + 1, len(str(top)))
-    # Digits two at a time from the "00".."99" table, in uint32 where the values allow
-    # (all the log's columns): a third of the time of one digit at a time in int64.
-    v = m.astype(np.uint32 if top < 2 ** 32 else np.uint64)
-    hundred = v.dtype.type(100)
-    pairs = (digits + 1) // 2
-    chars = np.empty((len(m), 2 * pairs), np.uint8)
-    for k in range(pairs - 1, -1, -1):
-        q = v // hundred
-        chars[:, 2 * k:2 * k + 2] = _PAIRS[v - q * hundred][:, None].view(np.uint8)
-        v = q
-    chars = chars[:, 2 * pairs - digits:]
-    # leading zeros -> spaces, but "0." before the decimals stays: a row shows its own
-    # digits, at least d + 1
-    shown = np.searchsorted(10 ** np.arange(1, digits, dtype=np.int64), m, side="right") + 1
-    first = digits - np.maximum(shown, d + 1)      # the first digit's column among the digits
-    chars[np.arange(digits) < first[:, None]] = _SPACE
     sign = 1 if neg.any() else 0
     int_part = digits - d
+    # r = v mod 100 as the characters of its tens and ones: one little-endian uint16
+    v = m.astype(np.uint32 if top < 2 ** 32 else np.uint64)
+    pairs = (digits + 1) // 2
+    chars = np.empty((len(m), pairs), np.uint16)
+    ten, hundred, two_zeros = (v.dtype.type(k) for k in (10, 100, 0x3030))
+    for k in range(pairs - 1, -1, -1):
+        q = v // hundred
+        r = v - q * hundred
+        tens = r // ten
+        chars[:, k] = (((r - tens * ten) << 8) | tens) + two_zeros
+        v = q
+    chars = chars.view(np.uint8)[:, 2 * pairs - digits:]
     out = np.empty((len(m), sign + digits + (1 if d else 0)), np.uint8)
     if sign:
         out[:, 0] = _SPACE
@@ -176,9 +181,20 @@ def _fixed_chars(x: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
     if d:
         out[:, sign + int_part] = _DOT
         out[:, sign + int_part + 1:] = chars[:, int_part:]
-    if sign:
-        rows = np.flatnonzero(neg)
-        out[rows, first[rows]] = _MINUS            # just left of it (column `first` of out)
+    # Digit column c of the integer part is blank where the value is below its weight (the
+    # units digit stays); the blanks nest, so the minus goes just left of the first digit:
+    # in out column c where digit column c - 1 is blank and c is not (column 0: the sign's).
+    blank_before = None
+    for c in range(int_part):
+        blank = m < 10.0 ** (digits - 1 - c) if c < int_part - 1 else None
+        if blank is not None:
+            np.copyto(out[:, sign + c], _SPACE, where=blank)
+        if sign:
+            at = neg if blank_before is None else neg & blank_before
+            if blank is not None:
+                at = at & ~blank
+            np.copyto(out[:, c], _MINUS, where=at)
+        blank_before = blank
     return out, fits
 
 
