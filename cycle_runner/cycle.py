@@ -225,12 +225,10 @@ class AssemblyRun:
         self.sensor_rng = np.random.default_rng(s.uncertainty.seed + 1000)
         self.log_enabled = log and s.logging.enabled
         self.run_dir = run_dir
-        # Cycle k's log is written by another process while cycle k+1 runs (cycles()).
+        # Cycle k's log is written by another process while cycle k+1 runs (cycles(); the
+        # process starts there, once the run has its folder: the caller may set run_dir after
+        # construction, as the command line does).
         self._log_writer = None
-        if self.log_enabled and run_dir is not None:
-            from .log_writer import LogWriter
-            self._log_writer = LogWriter()
-            self._log_writer.warm_up(self.nominal, n)
         self._unsettled: dict[int, tuple] = {}      # cycle -> (its PendingLog, its state snapshot)
         self._submitted: dict[int, float] = {}      # cycle -> when its log was handed over
         self._ended = 0.0                           # when the last run_cycle returned
@@ -403,6 +401,10 @@ class AssemblyRun:
         a diverging plant) is yielded with its error and ends the run. With logs, cycle k is
         yielded while cycle k+1 already runs (in a thread; the writer process writes cycle
         k's log meanwhile), once cycle k's log and state file are on disk."""
+        if self.log_enabled and self.run_dir is not None and self._log_writer is None:
+            from .log_writer import LogWriter
+            self._log_writer = LogWriter()
+            self._log_writer.warm_up(self.nominal, self.ndof)
         if self._next_cycle == 1:
             self.hold()
         last = self.scenario.cycle.iterations
