@@ -266,7 +266,9 @@ def plot_summary(path: Path, figures: Sequence[CycleFigures], reference: np.ndar
             title += (f" -- one cycle: tool RMS {f.tool_rms * 1e3:.3f} mm"
                       + (f", closure gap {f.closure_gap * 1e3:.3f} mm" if closed else ""))
     fig.suptitle(title)
-    fig.tight_layout()
+    # Fixed margins, room for the top plot's legend on its right and the log axes' labels:
+    # tight_layout measured every label for 0.5 s, a third of the figure's time.
+    fig.subplots_adjust(left=0.055, right=0.935, bottom=0.075, top=0.9, hspace=0.32, wspace=0.45)
     return _save(fig, path)
 
 
