@@ -906,3 +906,25 @@ def test_a_curve_elsewhere_gets_a_camera_from_its_side_away_from_the_base():
     # only the camera changes
     got["configById"]["3D!cr3d"]["cameraState"] = shipped["configById"]["3D!cr3d"]["cameraState"]
     assert got == shipped
+
+
+def test_a_run_given_its_folder_after_construction_logs_in_the_writer_process(tmp_path):
+    """The command line sets run_dir after building the run: its cycles' logs still go to the
+    writer process (their writing time is the writer's, beside the next cycle), not inline."""
+    from _short_scenarios import short_closed_curve
+    from cycle_runner.cycle import AssemblyRun
+    from cycle_runner.scenario import load_scenario, with_overrides
+    scenario = with_overrides(load_scenario(short_closed_curve(tmp_path)), iterations=2)
+    run = AssemblyRun(scenario, None, log=True)
+    run.run_dir = tmp_path / "run"
+    run.run_dir.mkdir()
+    try:
+        results = list(run.cycles())
+        writer_pid = run._log_writer.pid
+    finally:
+        run.free()
+    assert [r.log_path.name for r in results] == ["cycle-01.mcap", "cycle-02.mcap"]
+    assert writer_pid != os.getpid()
+    assert all(r.seconds["log_writer"] > 0 for r in results)
+    assert run.times.log_writer == pytest.approx(sum(r.seconds["log_writer"] for r in results))
+    assert sorted(p.name for p in run.run_dir.glob("*.mcap")) == ["cycle-01.mcap", "cycle-02.mcap"]
