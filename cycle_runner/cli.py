@@ -491,6 +491,7 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
     code = 0
     stopped = None
     last_joint = None
+    run_log_pending = None          # run.mcap being rewritten with the latest cycle
     cycle_started = time.perf_counter()
     current = len(entries) + 1
     try:
@@ -506,11 +507,9 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
                 series["first"] = series["last"]
             logging = result.seconds.get("logging", 0.0)
             if run_log is not None:
-                t_log = time.perf_counter()
-                _add_to_run_log(run_log, run, scenario, entries, result.record)
-                run_log.write()
-                run.times.logging += time.perf_counter() - t_log
-                logging += time.perf_counter() - t_log
+                if run_log_pending is not None:    # the previous cycle's run.mcap, whole
+                    run_log_pending.wait()
+                run_log_pending = _add_to_run_log(run_log, run, scenario, entries)
             error = result.error
             del result                                   # the record goes with it
             took = time.perf_counter() - cycle_started
@@ -523,6 +522,10 @@ def _run_one(scenario, log: bool, label: str | None, epoch: float | None = None,
                 print(f"{tag}error: cycle {f.cycle} stopped: {error}", file=sys.stderr)
                 stopped = error
                 code = 1
+        if run_log_pending is not None:           # the last cycle's run.mcap, whole
+            t_log = time.perf_counter()
+            run_log_pending.wait()
+            run.times.logging += time.perf_counter() - t_log
     except RunStopped as e:
         print(f"{tag}error: {e}", file=sys.stderr)
         _finish(run, entries, run_dir, scenario, status="stopped", stopped=str(e), started=started,
@@ -615,19 +618,25 @@ def _open_run_log(run, scenario, run_dir, resumed_after: int | None):
     meta = {"run": {"scenario": scenario.name, "law": scenario.controller.law,
                     "learning": scenario.cycle.learning, "iterations": str(scenario.cycle.iterations),
                     "closed": str(run.closed).lower(), "log_time_origin_ns": str(run.log_time_origin_ns)}}
+    # Written by the run's log writer process, beside the cycles (its Python work here would
+    # take the interpreter from the co-simulation's step loop); the copy here only reads back
+    # a resumed run's cycles, for the summary.
+    run.log_writer().open_run_log(Path(run_dir), run.log_time_origin_ns, run.closed, run.ndof, meta,
+                                  resumed_after)
     log = RunLog(Path(run_dir), run.log_time_origin_ns, run.closed, run.ndof, meta)
     if resumed_after:
         log.resume(resumed_after)
     return log
 
 
-def _add_to_run_log(run_log, run, scenario, entries, record) -> None:
-    """The latest finished cycle's series and figures into run.mcap's kept messages."""
+def _add_to_run_log(run_log, run, scenario, entries):
+    """The latest finished cycle's series (from the record its log was written from) and
+    figures into run.mcap, rewritten by the writer process; returns its PendingLog."""
     from .run_log import figures_message
     figs = [e["figures"] for e in entries]
     f = figs[-1]
     floor = _floor(run, scenario, figs)
-    run_log.add_cycle(record, f.cycle, figures_message(
+    return run.log_writer().add_to_run_log(run_log.run_dir, f.cycle, figures_message(
         run.log_time_origin_ns, f.cycle, f.tool_rms, f.tool_max, figs[0].tool_rms,
         f.closure_gap if run.closed else None, f.push, None if floor is None else float(floor[-1]),
         f.joint_rms, f.saturation_time))

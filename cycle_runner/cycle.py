@@ -394,6 +394,15 @@ class AssemblyRun:
         return CycleObservation(rec.t[:N], rec.q_ref[:N], rec.q[:N], tool, rec.tool_ref[:N],
                                 disturbance, rec.tau[:N], push, cycle)
 
+    def log_writer(self):
+        """The run's log writer process (cycle_runner.log_writer.LogWriter), started on first
+        use, once the run logs and has its folder; None otherwise."""
+        if self._log_writer is None and self.log_enabled and self.run_dir is not None:
+            from .log_writer import LogWriter
+            self._log_writer = LogWriter()
+            self._log_writer.warm_up(self.nominal, self.ndof)
+        return self._log_writer
+
     def cycles(self) -> Iterator[CycleResult]:
         """Run the scenario's cycles one by one, yielding each as it finishes; between
         cycles the learner turns the finished cycle into the next one's correction.
@@ -401,10 +410,7 @@ class AssemblyRun:
         a diverging plant) is yielded with its error and ends the run. With logs, cycle k is
         yielded while cycle k+1 already runs (in a thread; the writer process writes cycle
         k's log meanwhile), once cycle k's log and state file are on disk."""
-        if self.log_enabled and self.run_dir is not None and self._log_writer is None:
-            from .log_writer import LogWriter
-            self._log_writer = LogWriter()
-            self._log_writer.warm_up(self.nominal, self.ndof)
+        self.log_writer()
         if self._next_cycle == 1:
             self.hold()
         last = self.scenario.cycle.iterations

@@ -7,7 +7,10 @@ whole). The run reports a cycle done only after :meth:`PendingLog.wait` returned
 reported cycle is on disk. The process is one for the whole run (the logbook keeps the last
 cycle's block of numeric records there, and imports once), ``python -m
 cycle_runner.log_writer`` fed pickled requests on its stdin (it imports the logbook only, not
-the caller's main module), answering each on its stdout, in order. It
+the caller's main module), answering each on its stdout, in order. It also keeps the run's
+``run.mcap`` (:meth:`LogWriter.open_run_log`, :meth:`LogWriter.add_to_run_log`): each cycle's
+series come from the record its log was written from, so the run's process does no Python work
+for them beside its co-simulation, whose step loop needs the interpreter at every FMU call. It
 
 - dies with the run: a killed run takes its writer with it (Linux ``PR_SET_PDEATHSIG``),
   leaving at most a ``.part`` of the cycle being written, never a ``.mcap`` the run did not
@@ -15,9 +18,9 @@ the caller's main module), answering each on its stdout, in order. It
 - runs in its own session and ignores SIGINT: Ctrl-C is the run's to handle (the writes it
   waits for complete); closing its stdin ends it after the writes asked for.
 
-Measured by ``benchmarks/run_time.py``: a default cycle's log takes about as long as the next
-cycle's co-simulation (0.32 s against 0.25-0.35 s on a 2-core machine), so the run waits for
-the writer a little each cycle and for the whole of the last cycle's log.
+Measured by ``benchmarks/run_time.py``: a default cycle's log takes a little less than the next
+cycle's co-simulation (0.15-0.2 s of CPU time against 0.2 s on a 2-core machine), so the run
+waits for the whole of the last cycle's log only.
 """
 from __future__ import annotations
 
@@ -97,7 +100,7 @@ class LogWriter:
         self._sent = 0
         self._answers: dict[int, tuple] = {}
         self._read = 0
-        self._warm_ups: list[int] = []        # requests whose answers nobody waits for
+        self._unwaited: list[int] = []        # requests whose answers nobody waits for
         # the caller's module path first: the records' pickles name its functions and classes
         _send(self._proc.stdin, list(sys.path))
 
@@ -111,13 +114,32 @@ class LogWriter:
         """Write cycle ``cycle_index``'s log to ``path`` in the writer process (the record is
         copied there: the caller may go on). Blocks while the writer is busy with the
         previous file (the pipe holds one request)."""
-        request = (str(path), record, arm, cycle_index, int(log_time_origin_ns),
+        request = ("cycle", str(path), record, arm, cycle_index, int(log_time_origin_ns),
                    {k: dict(v) for k, v in (metadata or {}).items()}, list(attachments), dict(options))
+        return PendingLog(Path(path), self, self._request(request))
+
+    def open_run_log(self, run_dir: Path, origin_ns: int, closed: bool, ndof: int,
+                     metadata: Mapping[str, Mapping[str, str]], resumed_after: int | None = None) -> None:
+        """Keep ``run_dir``'s run.mcap (cycle_runner.run_log.RunLog) in the writer process: from
+        now on it keeps the record of each cycle written there until add_to_run_log takes its
+        series. resumed_after: the cycles a resumed run takes back from the run.mcap there."""
+        request = ("run_log_open", str(run_dir), int(origin_ns), bool(closed), int(ndof),
+                   {k: dict(v) for k, v in metadata.items()}, resumed_after)
+        self._unwaited.append(self._request(request))
+
+    def add_to_run_log(self, run_dir: Path, cycle: int, figures_message: tuple[int, str, bytes]) -> PendingLog:
+        """Cycle ``cycle``'s series (from the record of its log, written before) and its
+        /run/figures message into ``run_dir``'s run.mcap, rewritten in the writer process;
+        ``wait()`` returns when the file is whole."""
+        number = self._request(("run_log_add", str(run_dir), int(cycle), figures_message))
+        return PendingLog(Path(run_dir) / "run.mcap", self, number)
+
+    def _request(self, request: tuple) -> int:
         with self._send_lock:
             number = self._sent
             _send(self._proc.stdin, request)
             self._sent += 1
-        return PendingLog(Path(path), self, number)
+        return number
 
     def warm_up(self, arm, ndof: int) -> None:
         """Have the writer process write a 3-row cycle of ``arm`` to a file of its own, removed
@@ -127,11 +149,7 @@ class LogWriter:
         rec = CycleRecord.allocate(3, ndof)          # zeros
         rec.t[:] = np.arange(3) * 1e-3
         rec.rows = 3
-        with self._send_lock:
-            number = self._sent
-            _send(self._proc.stdin, (None, rec, arm, 1, 0, {}, [], {}))
-            self._sent += 1
-        self._warm_ups.append(number)
+        self._unwaited.append(self._request(("warm_up", rec, arm)))
 
     def _answer(self, number: int) -> tuple[Any, float]:
         with self._read_lock:
@@ -142,9 +160,11 @@ class LogWriter:
                 self._answers[self._read] = got
                 self._read += 1
             ok, value, seconds = self._answers.pop(number)
-            for k in [k for k in self._warm_ups if k in self._answers]:
-                self._answers.pop(k)
-                self._warm_ups.remove(k)
+            for k in [k for k in self._unwaited if k in self._answers]:
+                self._unwaited.remove(k)
+                unwaited_ok, error, _ = self._answers.pop(k)
+                if not unwaited_ok and ok:   # e.g. run.mcap unreadable on resume
+                    raise error
         if not ok:
             raise value
         return value, seconds
@@ -184,19 +204,42 @@ def _serve(parent_pid: int) -> int:
         return 0
     sys.path[:] = path_list
     from .logbook import write_cycle_file
+    run_logs: dict[str, Any] = {}            # run folder -> its RunLog
+    kept: dict[tuple[str, int], Any] = {}    # (run folder, cycle) -> the record, for its series
     while (data := _receive_bytes(stdin)) is not None:
         t0 = time.perf_counter()
         try:
-            path, record, arm, cycle_index, origin, metadata, attachments, options = pickle.loads(data)
+            request = pickle.loads(data)
             del data
-            if path is None:                 # a warm-up (LogWriter.warm_up): a file of its own
-                with tempfile.TemporaryDirectory(prefix="cycle-runner-warm-up-") as tmp:
-                    stats = write_cycle_file(Path(tmp) / "warm-up.mcap", record, arm, cycle_index, origin)
-            else:
+            kind, args = request[0], request[1:]
+            if kind == "cycle":
+                path, record, arm, cycle_index, origin, metadata, attachments, options = args
                 stats = write_cycle_file(path, record, arm, cycle_index, origin, metadata=metadata,
                                          attachments=attachments, **options)
+                folder = str(Path(path).parent)
+                if folder in run_logs:
+                    kept[(folder, cycle_index)] = record
+                del record
+            elif kind == "warm_up":            # a file of its own, removed after
+                record, arm = args
+                with tempfile.TemporaryDirectory(prefix="cycle-runner-warm-up-") as tmp:
+                    stats = write_cycle_file(Path(tmp) / "warm-up.mcap", record, arm, 1, 0)
+            elif kind == "run_log_open":
+                from .run_log import RunLog
+                folder, origin, closed, ndof, metadata, resumed_after = args
+                run_log = RunLog(Path(folder), origin, closed, ndof, metadata)
+                if resumed_after:
+                    run_log.resume(resumed_after)
+                run_logs[str(Path(folder))] = run_log
+                stats = None
+            elif kind == "run_log_add":
+                folder, cycle, figures_message = args
+                folder = str(Path(folder))
+                run_logs[folder].add_cycle(kept.pop((folder, cycle)), cycle, figures_message)
+                stats = run_logs[folder].write()
+            else:
+                raise ValueError(f"unknown log writer request {kind!r}")
             answer = (True, stats, time.perf_counter() - t0)
-            del record
         except Exception as e:               # the run re-raises it where it waits
             answer = (False, e, time.perf_counter() - t0)
         _send(stdout, answer)

@@ -22,7 +22,8 @@ sampled at SERIES_RATE_HZ (plus the cycle's last row), and one topic over the cy
   them against the cycle number.
 
 The file is rewritten after every cycle from the messages kept of the cycles before (a few
-hundred kB a cycle), to ``run.mcap.part`` then renamed: a killed run leaves the ``run.mcap`` of
+hundred kB a cycle), by the run's log writer process (cycle_runner.log_writer), to
+``run.mcap.part`` then renamed: a killed run leaves the ``run.mcap`` of
 its last finished cycle, a whole file. A resumed run reads the earlier cycles' messages back
 from it (:meth:`RunLog.resume`). The per-cycle ``cycle-NN.mcap`` files stay the full record.
 """
