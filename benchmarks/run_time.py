@@ -29,6 +29,9 @@ which nothing runs beside (~0.3 s of a ~2.7 s bare run), and two processes shari
 from __future__ import annotations
 
 import argparse
+import re
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -37,17 +40,49 @@ import numpy as np
 
 from cycle_runner.cycle import AssemblyRun
 from cycle_runner.logbook import read_topic_counts
+from cycle_runner.run_log import figures_message
 from cycle_runner.scenario import load_scenario, with_overrides
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def timed_run(scenario, run_dir: Path | None) -> tuple[float, AssemblyRun, list]:
+    """One run as the command line makes it: with a run folder, the cycle logs and run.mcap
+    (the writer process), without the summary files; without, the bare run (--no-log)."""
     t0 = time.perf_counter()
-    run = AssemblyRun(scenario, run_dir, log=run_dir is not None)
-    results = list(run.cycles())
+    run = AssemblyRun(scenario, None, log=run_dir is not None)
+    results = []
+    if run_dir is not None:
+        run.run_dir = run_dir                # set after construction, as the command line does
+        writer = run.log_writer()
+        writer.open_run_log(run_dir, run.log_time_origin_ns, run.closed, run.ndof, {})
+        pending = None
+        for result in run.cycles():
+            results.append(result)
+            f = result.figures
+            if pending is not None:
+                pending.wait()
+            pending = writer.add_to_run_log(run_dir, f.cycle, figures_message(
+                run.log_time_origin_ns, f.cycle, f.tool_rms, f.tool_max, results[0].figures.tool_rms,
+                f.closure_gap, f.push, None, f.joint_rms, f.saturation_time))
+        if pending is not None:
+            pending.wait()
+    else:
+        results = list(run.cycles())
     run.free()
     return time.perf_counter() - t0, run, results
+
+
+def timed_command(scenario_path: Path, out: Path | None) -> tuple[float, str]:
+    """`cycle-runner SCENARIO --out OUT` (logs, run.mcap and the summary files) or, out None,
+    `--no-log`: its wall time from process start, and its own "wall time" line."""
+    args = [sys.executable, "-m", "cycle_runner.cli", str(scenario_path)]
+    args += ["--out", str(out)] if out is not None else ["--no-log"]
+    t0 = time.perf_counter()
+    done = subprocess.run(args, capture_output=True, text=True, check=True)
+    took = time.perf_counter() - t0
+    line = next((ln for ln in done.stdout.splitlines() if ln.startswith("wall time")), "")
+    return took, line
 
 
 def main() -> None:
@@ -55,6 +90,8 @@ def main() -> None:
     ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "closed_curve.yaml")
     ap.add_argument("--iterations", type=int, default=None)
     ap.add_argument("--pairs", type=int, default=2, help="bare and logged runs, alternating (default 2)")
+    ap.add_argument("--command-pairs", type=int, default=2,
+                    help="cycle-runner commands with and without --no-log, alternating (default 2; 0: none)")
     args = ap.parse_args()
     scenario = with_overrides(load_scenario(args.scenario), iterations=args.iterations)
 
@@ -69,6 +106,7 @@ def main() -> None:
             total, run, results = timed_run(scenario, Path(tmp))
             messages = sum(sum(read_topic_counts(r.log_path).values()) for r in results)
             sizes = [r.log_path.stat().st_size for r in results]
+            run_log_size = (Path(tmp) / "run.mcap").stat().st_size
         fulls.append(total)
     t = run.times
     steps = run.steps * len(results)
@@ -85,7 +123,8 @@ def main() -> None:
           f"({1e6 * t.log_writer / messages:.1f} us a message, {t.log_writer / max(t.cosim, 1e-9):.2f}x the "
           f"co-simulation, beside the next cycle); on the run's critical path {t.logging:.2f} s")
     print(f"bytes per cycle: {sum(sizes) / len(sizes) / 1e6:.2f} MB (min {min(sizes) / 1e6:.2f}, "
-          f"max {max(sizes) / 1e6:.2f}), {sum(sizes) / messages:.0f} bytes a message")
+          f"max {max(sizes) / 1e6:.2f}), {sum(sizes) / messages:.0f} bytes a message; run.mcap "
+          f"{run_log_size / 1e6:.2f} MB")
     print(f"without logs: {bare_total:.2f} s, co-simulation {bare.times.cosim:.2f} s")
     print("logs cost (full / --no-log, each pair): "
           + ", ".join(f"{f:.2f}/{b:.2f} s = {f / b:.2f}x" for f, b in zip(fulls, bares))
@@ -96,6 +135,22 @@ def main() -> None:
         f"{r.figures.cycle}: sim {r.seconds['cosim']:.2f} log {r.seconds.get('log_writer', 0):.2f} "
         f"(waited {r.seconds.get('logging', 0):.2f})"
         for r in results))
+    if args.command_pairs:
+        # What the user waits for: the whole command, the interpreter's start and the summary
+        # files (summary.png, drawn after the last cycle) included.
+        cmd_full, cmd_bare = [], []
+        for _ in range(args.command_pairs):
+            took, bare_line = timed_command(args.scenario, None)
+            cmd_bare.append(took)
+            with tempfile.TemporaryDirectory() as tmp:
+                took, full_line = timed_command(args.scenario, Path(tmp))
+            cmd_full.append(took)
+        ratios = np.array(cmd_full) / np.array(cmd_bare)
+        print("the command (cycle-runner SCENARIO, with its summary files, against --no-log): "
+              + ", ".join(f"{f:.2f}/{b:.2f} s = {f / b:.2f}x" for f, b in zip(cmd_full, cmd_bare))
+              + f"; median pair {float(np.median(ratios)):.2f}x")
+        print(f"  its own split, logged: {re.sub(r'^wall time ', '', full_line)}")
+        print(f"  its own split, --no-log: {re.sub(r'^wall time ', '', bare_line)}")
 
 
 if __name__ == "__main__":

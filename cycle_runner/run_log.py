@@ -37,12 +37,17 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from .json_columns import Columns, render
+from .logbook import DECIMALS
 from .record import CycleRecord
 
 RUN_LOG_NAME = "run.mcap"
+# The unit of each cycle topic's numbers (their resolution: logbook.DECIMALS), in cycle_topics order.
+_UNITS = ("mm", "mm", "N", "mrad")
 SERIES_RATE_HZ = 100.0           # 10 ms: the corners' error peaks (tens of ms) stay visible
 FIGURES_TOPIC = "/run/figures"
-LIBRARY = "cycle-runner run log/1"
+# 2: the numbers in fixed point at the cycle logs' resolution (logbook.DECIMALS), not 9 digits.
+LIBRARY = "cycle-runner run log/2"
 _NUM = {"type": "number"}
 _TIME = {"type": "object", "required": ["sec", "nsec"],
          "properties": {"sec": {"type": "integer", "minimum": 0},
@@ -134,11 +139,6 @@ class CycleSeries:
     messages: list[tuple[int, str, bytes]]
 
 
-def _texts(a: np.ndarray) -> list[str]:
-    """"%.9g" text of every value of a (row-major)."""
-    return list(map("%.9g".__mod__, np.ascontiguousarray(a, np.float64).ravel().tolist()))
-
-
 def encode_cycle_series(rec: CycleRecord, cycle: int, origin_ns: int, closed: bool,
                         rate_hz: float = SERIES_RATE_HZ) -> CycleSeries:
     """One cycle's series messages from its finished record (rows [:rec.rows]).
@@ -175,22 +175,28 @@ def encode_cycle_series(rec: CycleRecord, cycle: int, origin_ns: int, closed: bo
     parts.append(('{"error_mrad":{' + ",".join(f'"{nm}":%s' for nm in names) + "}}",
                   (rec.q[rows] - rec.q_ref[rows]) * 1e3, None))
     topics = [t for t, _ in cycle_topics(cycle, closed)]
-    stamps = ['{"timestamp":{"sec":%d,"nsec":%d},' % divmod(lt, 1_000_000_000) for lt in times]
+    lt = np.asarray(times, np.int64)
+    stamp_columns = [lt // 1_000_000_000, lt % 1_000_000_000]
+    stamps = ['{"timestamp":{"sec":%d,"nsec":%d},' % divmod(t, 1_000_000_000) for t in times]
     per_topic = []
-    for tmpl, values, _ in parts:
-        k = values.shape[1] if values.ndim == 2 else 1
-        if np.isfinite(values).all():
-            flat = _texts(values)
-            body = tmpl[1:]
-            texts = [body % tuple(flat[i * k:(i + 1) * k]) for i in range(len(times))]
-        else:   # the rare slow path: leave the non-finite numbers out, key by key
-            texts = [_sparse(tmpl, values[i])[1:] for i in range(len(times))]
+    for (tmpl, values, _), unit in zip(parts, _UNITS[:1] + (_UNITS[1:2] if closed else ()) + _UNITS[2:]):
+        values = values.reshape(len(times), -1)
+        # every row at once in fixed point at the cycle logs' resolution (logbook.DECIMALS);
+        # the rows with a number that is not finite (or too large) key by key
+        cols = Columns('{"timestamp":{"sec":%s,"nsec":%s},' + tmpl[1:], stamp_columns + list(values.T),
+                       (None, None) + (DECIMALS[unit],) * values.shape[1])
+        text, fits = render(cols)
+        width = text.shape[1]
+        flat = text.tobytes()
+        texts = [flat[i:i + width] for i in range(0, len(flat), width)]
+        for i in np.flatnonzero(~fits).tolist():
+            body = _sparse(tmpl, values[i])[1:]
+            texts[i] = (stamps[i] + body if body != "}" else stamps[i][:-1] + "}").encode()
         per_topic.append(texts)
     out: list[tuple[int, str, bytes]] = []
-    for i, lt in enumerate(times):
+    for i, t in enumerate(times):
         for topic, texts in zip(topics, per_topic):
-            body = texts[i]
-            out.append((lt, topic, (stamps[i] + body if body != "}" else stamps[i][:-1] + "}").encode()))
+            out.append((t, topic, texts[i]))
     return CycleSeries(cycle, out)
 
 
@@ -265,21 +271,31 @@ class RunLog:
         tmp = path.with_name(path.name + ".part")
         topics = self.topics()
         ids = {t: i + 1 for i, (t, _) in enumerate(topics)}
-        records: list[bytes] = []
-        times, cids = [], []
+        blobs, starts, lengths, times, cids = [], [], [], [], []
+        base = 0
         for msgs in [self.figures] + [c.messages for c in self.cycles]:
-            recs, lt, ch = self._records_of(msgs, ids)
-            records.extend(recs)
+            blob, start, length, lt, ch = self._records_of(msgs, ids)
+            blobs.append(blob)
+            starts.append(start + base)
+            lengths.append(length)
             times.append(lt)
             cids.append(ch)
-        times = np.concatenate(times) if times else np.zeros(0, np.int64)
-        cids = np.concatenate(cids) if cids else np.zeros(0, np.int64)
+            base += len(blob)
+        starts, lengths, times, cids = (np.concatenate(a) if a else np.zeros(0, np.int64)
+                                        for a in (starts, lengths, times, cids))
         live = {id(self.figures)} | {id(c.messages) for c in self.cycles}
         self._records = {k: v for k, v in self._records.items() if k in live}
         order = np.lexsort((cids, times))              # by log time, then channel
-        records = [records[i] for i in order.tolist()]
-        sizes = np.fromiter(map(len, records), np.int64, len(records))
-        offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64) if len(records) else sizes
+        lengths = lengths[order]
+        offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64) if len(order) else lengths
+        # the records in that order from the cycles' blobs, a run of consecutive ones at a time
+        # (at each time, a cycle's topics follow each other)
+        first, end = starts[order], starts[order] + lengths
+        cut = np.flatnonzero(first[1:] != end[:-1]) + 1
+        every = memoryview(b"".join(blobs))
+        records = b"".join([every[a:b] for a, b in zip(first[np.r_[0, cut]].tolist(),
+                                                      end[np.r_[cut - 1, len(end) - 1]].tolist())]
+                           if len(order) else [])
         with open(tmp, "wb") as f:
             w = McapWriter(f)
             w.start(profile="", library=LIBRARY)
@@ -291,24 +307,27 @@ class RunLog:
                 w.register_channel(topic, "json", schema_ids[schema])
             for name, data in self.metadata.items():
                 w.add_metadata(name, {str(k): str(v) for k, v in data.items()})
-            w.add_records(b"".join(records), offsets, cids[order], times[order])
+            w.add_records(records, offsets, cids[order], times[order])
             w.finish()
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
         return path
 
-    def _records_of(self, msgs: list, ids: dict) -> tuple[list[bytes], np.ndarray, np.ndarray]:
-        """The Message records of msgs with their log times and channel ids: built once for a
-        cycle's list (which does not change once added) while its channel ids stay the same."""
+    def _records_of(self, msgs: list, ids: dict):
+        """The Message records of msgs as one blob, each record's start and length in it, log
+        time and channel id: built once for a cycle's list (which does not change once added)
+        while its channel ids stay the same."""
         from .mcap_file import message_record
         channels = np.array([ids[m[1]] for m in msgs], np.int64)
         got = self._records.get(id(msgs))
-        if got is None or got[0] is not msgs or not np.array_equal(got[3], channels):
+        if got is None or got[0] is not msgs or not np.array_equal(got[5], channels):
             recs = [message_record(int(c), lt, data) for (lt, _, data), c in zip(msgs, channels.tolist())]
-            got = (msgs, recs, np.array([m[0] for m in msgs], np.int64), channels)
+            length = np.fromiter(map(len, recs), np.int64, len(recs))
+            start = np.concatenate([[0], np.cumsum(length)[:-1]]).astype(np.int64) if len(recs) else length
+            got = (msgs, b"".join(recs), start, length, np.array([m[0] for m in msgs], np.int64), channels)
             self._records[id(msgs)] = got
-        return got[1], got[2], got[3]
+        return got[1:]
 
     def resume(self, done: int) -> int:
         """Take cycles 1..done back from an existing run.mcap (a resumed run); returns how many
