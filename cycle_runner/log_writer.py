@@ -170,13 +170,16 @@ class LogWriter:
         return value, seconds
 
     def close(self) -> None:
-        """Finish the writes submitted (their files complete) and end the process."""
+        """Finish the writes submitted (their files complete) and end the process. Where every
+        request was answered (all files whole), the process ends on its own, without the
+        caller waiting for its interpreter's exit (some 40 ms)."""
         if self._proc.stdin and not self._proc.stdin.closed:
             try:
                 self._proc.stdin.close()
             except BrokenPipeError:
                 pass
-        self._proc.wait()
+        if self._read < self._sent:
+            self._proc.wait()
         if self._proc.stdout:
             self._proc.stdout.close()
 
