@@ -24,11 +24,8 @@ waits for the whole of the last cycle's log only.
 """
 from __future__ import annotations
 
-import ctypes
 import os
 import pickle
-import signal
-import struct
 import subprocess
 import sys
 import tempfile
@@ -40,32 +37,9 @@ from typing import Any, BinaryIO, Iterable, Mapping
 
 import numpy as np
 
-_PR_SET_PDEATHSIG = 1
+from . import child_process
+
 NICENESS = 10          # the writer process's nice value above the run's
-_LEN = struct.Struct("<Q")
-
-
-def _send(f: BinaryIO, obj) -> None:
-    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-    f.write(_LEN.pack(len(data)))
-    f.write(data)
-    f.flush()
-
-
-def _receive_bytes(f: BinaryIO) -> bytes | None:
-    head = f.read(_LEN.size)
-    if len(head) < _LEN.size:
-        return None
-    size = _LEN.unpack(head)[0]
-    data = f.read(size)
-    if len(data) < size:
-        raise EOFError("the log writer's pipe closed mid-message")
-    return data
-
-
-def _receive(f: BinaryIO):
-    data = _receive_bytes(f)
-    return None if data is None else pickle.loads(data)
 
 
 @dataclass
@@ -93,16 +67,13 @@ class LogWriter:
     _proc: subprocess.Popen = field(init=False)
 
     def __post_init__(self) -> None:
-        self._proc = subprocess.Popen([sys.executable, "-m", "cycle_runner.log_writer", str(os.getpid())],
-                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, start_new_session=True)
+        self._proc = child_process.start("cycle_runner.log_writer")
         self._send_lock = threading.Lock()
         self._read_lock = threading.Lock()
         self._sent = 0
         self._answers: dict[int, tuple] = {}
         self._read = 0
         self._unwaited: list[int] = []        # requests whose answers nobody waits for
-        # the caller's module path first: the records' pickles name its functions and classes
-        _send(self._proc.stdin, list(sys.path))
 
     @property
     def pid(self) -> int:
@@ -137,7 +108,7 @@ class LogWriter:
     def _request(self, request: tuple) -> int:
         with self._send_lock:
             number = self._sent
-            _send(self._proc.stdin, request)
+            child_process.send(self._proc.stdin, request)
             self._sent += 1
         return number
 
@@ -154,7 +125,7 @@ class LogWriter:
     def _answer(self, number: int) -> tuple[Any, float]:
         with self._read_lock:
             while number not in self._answers:
-                got = _receive(self._proc.stdout)
+                got = child_process.receive(self._proc.stdout)
                 if got is None:
                     raise RuntimeError(f"the log writer process ended (exit code {self._proc.wait()})")
                 self._answers[self._read] = got
@@ -185,31 +156,18 @@ class LogWriter:
 
 
 def _serve(parent_pid: int) -> int:
-    """The writer process: requests from stdin, answers to stdout, until stdin closes."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-    except (OSError, AttributeError):        # not Linux: the writer may outlive a killed run
-        pass
-    if os.getppid() != parent_pid:           # the run died before prctl took effect
-        return 1
-    # Below the run's priority: on a machine with no core to spare the co-simulation keeps its
-    # core (the writer's threads take what it leaves), and the writer still has the whole CPU
-    # while the run waits for it.
-    try:
-        os.nice(NICENESS)
-    except (OSError, AttributeError):
-        pass
-    stdin, stdout = sys.stdin.buffer, sys.stdout.buffer
-    sys.stdout = sys.stderr                  # stdout carries the answers only
-    path_list = _receive(stdin)
-    if path_list is None:
-        return 0
-    sys.path[:] = path_list
+    """The writer process: requests from stdin, answers to stdout, until stdin closes. Below
+    the run's priority: on a machine with no core to spare the co-simulation keeps its core
+    (the writer's threads take what it leaves), and the writer still has the whole CPU while
+    the run waits for it."""
+    streams = child_process.serve_setup(parent_pid, NICENESS)
+    if streams is None:
+        return 0 if os.getppid() == parent_pid else 1
+    stdin, stdout = streams
     from .logbook import write_cycle_file
     run_logs: dict[str, Any] = {}            # run folder -> its RunLog
     kept: dict[tuple[str, int], Any] = {}    # (run folder, cycle) -> the record, for its series
-    while (data := _receive_bytes(stdin)) is not None:
+    while (data := child_process.receive_bytes(stdin)) is not None:
         t0 = time.perf_counter()
         try:
             request = pickle.loads(data)
@@ -245,7 +203,7 @@ def _serve(parent_pid: int) -> int:
             answer = (True, stats, time.perf_counter() - t0)
         except Exception as e:               # the run re-raises it where it waits
             answer = (False, e, time.perf_counter() - t0)
-        _send(stdout, answer)
+        child_process.send(stdout, answer)
     return 0
 
 
