@@ -1,8 +1,8 @@
 """Helper processes of a run: started with ``python -m MODULE``, fed length-prefixed pickles
 on their stdin, answering on their stdout, dying with the run.
 
-Used by the log writer (cycle_runner.log_writer) and the summary figure's plotter
-(cycle_runner.plot_process). A child started by :func:`start` is below the run's priority
+Used by the log writer (cycle_runner.log_writer). A child started by :func:`start` runs
+:func:`serve_setup` first: it is then below the run's priority
 (``os.nice``), in its own session (Ctrl-C is the run's to handle) and, on Linux, killed with
 its parent (``PR_SET_PDEATHSIG``); its first message is the parent's ``sys.path``, so the
 pickles that name the caller's modules load there.
