@@ -20,23 +20,23 @@ Runs one cycle of the scenario without logs, then, on its record, prints in one 
   (us per message through Channel.log), for comparison with this project's block writer.
 
 Measured on the default cycle (10001 rows, 33 316 messages: /contact/force holds its runs of
-equal values, 782 messages; F_hat a field of /controller), one run on a quiet 2-core machine:
-1.79 MB a cycle on disk: chunks 1.19 MB, message indexes 0.54 MB (16 bytes a message,
-uncompressed: the MCAP index Foxglove's indexed reader needs, see cycle_runner/mcap_file.py), the
-rest 0.07 MB (the summary's copy of the schemas, most of it). Per message (each topic alone, zstd
-level 1): /controller 60 B, /joint_states 53 B, /contact/force 19 B (its runs' ends only),
-/tool/error 18 B. write_cycle_file 414 ms (encode 271, compress and write 128), CPU time 523 ms
-(both threads), 51 MB allocated at the peak. Compression of the same 18.5 MB of records, chunks
-and index: the writer's zstd parameters 1.72 MB (1 MiB chunks; 1.69-1.70 MB at 4 and 16 MiB) in
-119 ms, zstd level 1 2.15 MB in 28 ms, level 3 2.39-2.42 MB, level 9 1.77-1.79 MB in 213-316 ms,
-lz4 4.4 MB, none 18.5 MB. The numeric topics alone (zstd level 1): 1.10 MB at the log's
-resolution (1.74 B a number), 0.43 MB a decimal less, 1.89 MB a decimal more, 3.55 MB at 9
-significant digits; packed float64 4.47 MB, float32 2.18 MB. Measured before: with
-/contact/force_estimate a topic and the reference's velocity and acceleration in /joint_states,
-2.05 MB (43 317 messages); at one decimal more for angles, velocities, accelerations, energy and
-the adaptive gain (logbook version 3) 2.19 MB; every /contact/force message and zstd level 1,
-3.05 MB; foxglove-sdk 0.30.3's Rust writer took 45 us a message through Channel.log (this
-writer: about 8 us to compress and write), so it is not adopted.
+equal values, 782 messages; F_hat a field of /controller; the scene topics at 1e-6), one run on
+a 2-core machine: 1.86 MB a cycle on disk: chunks 1.26 MB, message indexes 0.54 MB (16 bytes a
+message, uncompressed: the MCAP index Foxglove's indexed reader needs, see
+cycle_runner/mcap_file.py), the rest 0.07 MB (the summary's copy of the schemas, most of it).
+Per message (each topic alone, zstd level 1): /controller 60 B, /joint_states 53 B,
+/contact/force 19 B (its runs' ends only), /tool/error 18 B, /tf 76 B. write_cycle_file 144 ms
+(encode 69, compress and write 67), CPU time 221 ms (both threads), 39 MB allocated at the
+peak. Compression of the same 17.6 MB of records, chunks and index: the writer's zstd
+parameters (greedy) 1.77-1.79 MB in 76-87 ms, zstd level 1 2.03 MB in 23-29 ms, level 3 2.30
+MB, level 9 1.67-1.68 MB in 189-275 ms, lz4 4.1 MB, none 18.1 MB. The numeric topics alone
+(zstd level 1): 1.10 MB at the log's resolution (1.74 B a number), 0.43 MB a decimal less,
+1.89 MB a decimal more, 3.55 MB at 9 significant digits; packed float64 4.47 MB, float32
+2.18 MB. Measured before: lazy2 search and the scene topics at 9 significant digits, 1.79 MB in
+414 ms (CPU 523 ms); with /contact/force_estimate a topic and the reference's velocity and
+acceleration in /joint_states, 2.05 MB (43 317 messages); every /contact/force message and
+zstd level 1, 3.05 MB; foxglove-sdk 0.30.3's Rust writer took 45 us a message through
+Channel.log (this writer: about 4 us to encode, compress and write), so it is not adopted.
 """
 from __future__ import annotations
 

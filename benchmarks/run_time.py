@@ -1,30 +1,34 @@
 """Wall time of the default run and how it splits (a benchmark, not a test).
 
     python benchmarks/run_time.py [--scenario scenarios/closed_curve.yaml] [--iterations 10]
+                                  [--pairs 2] [--command-pairs 2]
 
-Runs the scenario as `cycle-runner` does (logs into a temporary folder) and prints
-the time spent building and initialising the FMUs, holding the start pose, in the
-co-simulation step loop, in learning between cycles and in the MCAP logs (the writer
-process's time, beside the next cycle, and what the run waited for it), per cycle and in total, with the step loop's cost per step and the logging cost per
-message, and the bytes of each cycle's file. A second run without logs (as `--no-log`) gives
-the floor the logs add to: the logs' cost is the ratio of the two wall times, measured in this
-one run (bare and logged runs alternate, --pairs of them). benchmarks/log_cost.py splits one
-cycle's log by topic.
+Runs the scenario as `cycle-runner` does (logs into a temporary folder set after the run is
+built, run.mcap through the log writer process, no summary files) and prints the time spent
+building and initialising the FMUs, holding the start pose, in the co-simulation step loop, in
+learning between cycles and in the MCAP logs (the writer process's time, beside the next
+cycle, and what the run waited for it), per cycle and in total, with the step loop's cost per
+step and the logging cost per message, and the bytes of each cycle's file and of run.mcap. A
+second run without logs (as `--no-log`) gives the floor the logs add to: the logs' cost is the
+ratio of the two wall times, measured in this one run (bare and logged runs alternate, --pairs
+of them). Then the command itself, `cycle-runner SCENARIO` against `--no-log` (--command-pairs
+of them): the interpreter's start and the summary files (summary.png) included.
+benchmarks/log_cost.py splits one cycle's log by topic.
 
-Measured on a quiet 2-core machine (load average ~1; a virtual machine whose bare run varies
-from 2.5 to 4.9 s between consecutive runs, so read the median pair), `--pairs 8`: co-simulation
-25.3 us a step; logs cost 1.27-1.83x pair by pair, median pair 1.32x, all pairs 1.38x; the
-writer process 3.20 s for 10 cycles (0.32 s a cycle of 1.77 MB, 333 190 messages) beside 2.47 s
-of co-simulation: the writer, not the step loop, sets the pace, and the run waits 0.79 s for it
-(0.33-0.45 s of that the last cycle's log, which nothing runs beside). `--pairs 4` a few minutes
-before, the co-simulation slower (30-36 us a step): median pair 1.21x, all pairs 1.27x. Before
-the writer was niced and /joint_states lost the reference's derivatives and /contact/force_estimate
-became /controller.F_hat: 1.16x and 1.39x (1.27x), 2.03 MB a cycle, the writer 3.99 s. Of the
-writer's CPU time a cycle, zstd with mcap_file.ZSTD_PARAMETERS takes ~0.17 s (level 1: 0.03 s,
-but 0.4 MB more a cycle) and the fixed-point text of the numeric topics ~0.1 s. Tried with
-zstd's fast strategy (level-1-like parameters): the writer 2.49 s, no more than the co-simulation,
-2.23 MB a cycle, and still 1.14-1.50x a pair (median 1.26x): the rest is the last cycle's log,
-which nothing runs beside (~0.3 s of a ~2.7 s bare run), and two processes sharing two cores.
+Measured on a 2-core virtual machine whose bare run varies from 2.3 to 4.5 s between
+consecutive runs (read the median pair and the best of each), three runs: `--pairs 8`
+median pair 1.18x, best of each 1.19x (pairs 1.10-1.22x); `--pairs 10` median 1.26x, best
+of each 1.20x (1.06-1.66x); `--pairs 16` median 1.25x, best of each 1.20x (1.02-1.94x).
+1.84 MB a cycle (1.79-1.87), run.mcap 1.02 MB; co-simulation 20-24 us a step; the writer
+process 2.0-2.1 s for 10 cycles (0.15-0.27 s a cycle, 6.0-6.4 us a message) beside 2.1-2.4 s
+of co-simulation, the run waiting 0.33-0.39 s for it, 0.2 s of that the last cycle's file and
+run.mcap, which nothing runs beside. The command: 5.99-6.28 s against 4.06-4.31 s with
+--no-log (median pair 1.46x): summary.png, drawn after the last cycle, takes 1.2 s of it
+(matplotlib's import 0.8 s). Before this revision: the command line wrote every cycle log
+in-process after its cycle (the writer process started only for a folder given at
+construction) and rewrote run.mcap in the run's process, 7.4-8.6 s against 4.2-4.4 s; the
+benchmark, which gave its folder at construction and left run.mcap out, measured 1.32x (median
+of 8 pairs) for a writer of 0.32 s a cycle.
 """
 from __future__ import annotations
 
