@@ -1,7 +1,7 @@
 """Wall time of the default run and how it splits (a benchmark, not a test).
 
     python benchmarks/run_time.py [--scenario scenarios/closed_curve.yaml] [--iterations 10]
-                                  [--pairs 2] [--command-pairs 2]
+                                  [--pairs 8] [--command-pairs 2]
 
 Runs the scenario as `cycle-runner` does (logs into a temporary folder set after the run is
 built, run.mcap through the log writer process, no summary files) and prints the time spent
@@ -93,7 +93,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "closed_curve.yaml")
     ap.add_argument("--iterations", type=int, default=None)
-    ap.add_argument("--pairs", type=int, default=2, help="bare and logged runs, alternating (default 2)")
+    ap.add_argument("--pairs", type=int, default=8,
+                    help="bare and logged runs, alternating (default 8: the machine's load drifts)")
     ap.add_argument("--command-pairs", type=int, default=2,
                     help="cycle-runner commands with and without --no-log, alternating (default 2; 0: none)")
     args = ap.parse_args()
