@@ -118,11 +118,21 @@ static int refuse_unsettable(Instance *inst, const char *prefix, const char *nam
     return 1;
 }
 
+/* A call that retuned a tunable parameter between steps must keep the relations between the
+   variables (cycle_runner/variables.py); where they fail, the store is put back as it was. */
+static int relations_kept(Instance *inst, void *store, const void *previous, size_t size)
+{
+    if (variables_check_relations(inst->d.r, inst->d.i, inst->d.b, layer_report_error, inst) == 0) return 1;
+    memcpy(store, previous, size);
+    return 0;
+}
+
 fmi2Status layer_set_reals(Instance *inst, const char *prefix, const LayerValueReference vr[],
                            unsigned int offset, size_t nvr, const double values[])
 {
     size_t k;
     int retune = 0;
+    double previous[N_REAL + 1];
     /* Check everything first: a refused call changes nothing. */
     for (k = 0; k < nvr; k++) {
         const int index = (int)(vr[k] - offset);
@@ -133,18 +143,9 @@ fmi2Status layer_set_reals(Instance *inst, const char *prefix, const LayerValueR
             return fmi2Error;
         retune |= tuned;
     }
-    if (retune) {
-        double previous[N_REAL + 1];
-        memcpy(previous, inst->d.r, sizeof previous);
-        for (k = 0; k < nvr; k++) inst->d.r[vr[k] - offset] = values[k];
-        if (variables_check_relations(inst->d.r, inst->d.i, inst->d.b, layer_report_error, inst) != 0) {
-            memcpy(inst->d.r, previous, sizeof previous);
-            return fmi2Error;
-        }
-        inst->stale = 1;
-        return fmi2OK;
-    }
+    if (retune) memcpy(previous, inst->d.r, sizeof previous);
     for (k = 0; k < nvr; k++) inst->d.r[vr[k] - offset] = values[k];
+    if (retune && !relations_kept(inst, inst->d.r, previous, sizeof previous)) return fmi2Error;
     inst->stale = 1;
     return fmi2OK;
 }
@@ -154,6 +155,7 @@ fmi2Status layer_set_integers(Instance *inst, const char *prefix, const LayerVal
 {
     size_t k;
     int retune = 0;
+    int previous[N_INTEGER + 1];
     for (k = 0; k < nvr; k++) {
         const int index = (int)(vr[k] - offset);
         const unsigned char causality = INTEGER_CAUSALITY[index];
@@ -163,17 +165,9 @@ fmi2Status layer_set_integers(Instance *inst, const char *prefix, const LayerVal
             return fmi2Error;
         retune |= tuned;
     }
-    if (retune) {
-        int previous[N_INTEGER + 1];
-        memcpy(previous, inst->d.i, sizeof previous);
-        for (k = 0; k < nvr; k++) inst->d.i[vr[k] - offset] = values[k];
-        if (variables_check_relations(inst->d.r, inst->d.i, inst->d.b, layer_report_error, inst) != 0) {
-            memcpy(inst->d.i, previous, sizeof previous);
-            return fmi2Error;
-        }
-        return fmi2OK;
-    }
+    if (retune) memcpy(previous, inst->d.i, sizeof previous);
     for (k = 0; k < nvr; k++) inst->d.i[vr[k] - offset] = values[k];
+    if (retune && !relations_kept(inst, inst->d.i, previous, sizeof previous)) return fmi2Error;
     return fmi2OK;
 }
 
