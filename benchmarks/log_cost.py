@@ -10,8 +10,8 @@ Runs one cycle of the scenario without logs, then, on its record, prints in one 
 - the whole cycle file: wall time of write_cycle_file by part, bytes on disk by kind of record
   (chunks, message indexes, the rest), the memory it allocates at its peak (tracemalloc) and
   the record's own size;
-- compression by measurement: the writer's zstd parameters (mcap_file.ZSTD_PARAMETERS), zstd
-  levels 1, 3 and 9, lz4 and none, chunk sizes 1, 4 and 16 MiB (time and bytes of the same
+- compression by measurement: the writer's zstd parameters (mcap_file.ZSTD_PARAMETERS), its
+  lazy2 parameters before, zstd levels 1, 3 and 9, lz4 and none, chunk sizes 1, 4 and 16 MiB (time and bytes of the same
   cycle's records);
 - the numeric topics' bytes in other encodings: JSON with a decimal less or more for every
   unit than the log's resolution (logbook.DECIMALS), at 9 significant digits, and packed
@@ -28,8 +28,9 @@ Per message (each topic alone, zstd level 1): /controller 60 B, /joint_states 53
 /contact/force 19 B (its runs' ends only), /tool/error 18 B, /tf 76 B. write_cycle_file 144 ms
 (encode 69, compress and write 67), CPU time 221 ms (both threads), 39 MB allocated at the
 peak. Compression of the same 17.6 MB of records, chunks and index: the writer's zstd
-parameters (greedy) 1.77-1.79 MB in 76-87 ms, zstd level 1 2.03 MB in 23-29 ms, level 3 2.30
-MB, level 9 1.67-1.68 MB in 189-275 ms, lz4 4.1 MB, none 18.1 MB. The numeric topics alone
+parameters (greedy) 1.77-1.79 MB in 76-87 ms (47 ms in a quieter run), its lazy2 parameters
+before 1.58-1.60 MB in 63-137 ms (64 ms at 1 MiB in that run), zstd level 1 2.03 MB in 22-29
+ms, level 3 2.30 MB, level 9 1.67-1.68 MB in 127-275 ms, lz4 4.1 MB, none 18.1 MB. The numeric topics alone
 (zstd level 1): 1.10 MB at the log's resolution (1.74 B a number), 0.43 MB a decimal less,
 1.89 MB a decimal more, 3.55 MB at 9 significant digits; packed float64 4.47 MB, float32
 2.18 MB. Measured before: lazy2 search and the scene topics at 9 significant digits, 1.79 MB in
@@ -57,6 +58,9 @@ from cycle_runner.scenario import load_scenario, with_overrides
 
 ROOT = Path(__file__).resolve().parents[1]
 ORIGIN = 1_700_000_000_000_000_000
+# zstd's lazy2 search with the writer's small hash table: mcap_file.ZSTD_PARAMETERS before
+# logbook version 5 (greedy since, for the writer's time)
+LAZY2 = dict(window_log=20, chain_log=12, hash_log=13, search_log=1, min_match=6, target_length=16, strategy=5)
 
 
 def one_cycle(scenario_path: Path):
@@ -132,19 +136,23 @@ def compression(rec, arm, rate, tmp: Path) -> None:
     ids = {t.name: i + 1 for i, t in enumerate(lb.TOPIC_TABLE)}
     data, offsets, channels, log_times, _ = lb.cycle_records(c, ids)
     print(f"compression of the same {len(data) / 1e6:.1f} MB of records (chunk MiB, ms, MB on disk):")
-    # level None: the writer's own zstd parameters (mcap_file.ZSTD_PARAMETERS)
-    for comp, level in (("zstd", None), ("zstd", 1), ("zstd", 3), ("zstd", 9), ("lz4", 0), ("none", 0)):
+    # level None: the writer's own zstd parameters (mcap_file.ZSTD_PARAMETERS); "lazy2" its
+    # parameters before logbook version 5
+    for comp, level in (("zstd", None), ("zstd", "lazy2"), ("zstd", 1), ("zstd", 3), ("zstd", 9),
+                        ("lz4", 0), ("none", 0)):
         for chunk in (1 << 20, 4 << 20, 16 << 20):
             path = tmp / "c.mcap"
             with open(path, "wb") as f:
-                w = McapWriter(f, compression=comp, chunk_size=chunk, zstd_level=level)
+                w = McapWriter(f, compression=comp, chunk_size=chunk,
+                               zstd_level=level if isinstance(level, int) else None,
+                               zstd_parameters=LAZY2 if level == "lazy2" else None)
                 w.start("", "bench")
                 t0 = time.perf_counter()
                 w.add_records(data, offsets, channels, log_times)
                 w.finish()
                 dt = time.perf_counter() - t0
             name = f"{comp}-{level or 'own'}" if comp == "zstd" else comp
-            print(f"  {name:<9}{chunk >> 20:>4}{1e3 * dt:>8.0f}{path.stat().st_size / 1e6:>8.2f}")
+            print(f"  {name:<11}{chunk >> 20:>4}{1e3 * dt:>8.0f}{path.stat().st_size / 1e6:>8.2f}")
 
 
 def _round_significant(x: np.ndarray, digits: int) -> np.ndarray:

@@ -42,9 +42,9 @@ from pathlib import Path
 
 import numpy as np
 
+from cycle_runner.cli import _add_to_run_log, _open_run_log   # what the command line does
 from cycle_runner.cycle import AssemblyRun
 from cycle_runner.logbook import read_topic_counts
-from cycle_runner.run_log import figures_message
 from cycle_runner.scenario import load_scenario, with_overrides
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,17 +58,13 @@ def timed_run(scenario, run_dir: Path | None) -> tuple[float, AssemblyRun, list]
     results = []
     if run_dir is not None:
         run.run_dir = run_dir                # set after construction, as the command line does
-        writer = run.log_writer()
-        writer.open_run_log(run_dir, run.log_time_origin_ns, run.closed, run.ndof, {})
+        run_log = _open_run_log(run, scenario, run_dir, None)
         pending = None
         for result in run.cycles():
             results.append(result)
-            f = result.figures
             if pending is not None:
                 pending.wait()
-            pending = writer.add_to_run_log(run_dir, f.cycle, figures_message(
-                run.log_time_origin_ns, f.cycle, f.tool_rms, f.tool_max, results[0].figures.tool_rms,
-                f.closure_gap, f.push, None, f.joint_rms, f.saturation_time))
+            pending = _add_to_run_log(run_log, run, scenario, [{"figures": r.figures} for r in results])
         if pending is not None:
             pending.wait()
     else:

@@ -60,16 +60,16 @@ def official_schema_bytes(name: str, schema_dir: Path | None = None) -> bytes:
 
 
 COMPRESSIONS = ("zstd", "lz4", "none")
-# Measured by a sweep of zstd's parameters on the default cycle's 17.6 MB of records (CPU time
-# a cycle, bytes of chunks): level 1 0.023 s, 1.39 MB; greedy (strategy 3) 0.080 s, 1.25 MB;
-# lazy2 0.12 s, 1.06 MB; the optimal parsers 1.8-2.9 s for 1.0-1.1 MB. These fixed-width rows
-# line a field up with itself a row back (about 1.8 kB), so a small hash table (2**13 entries:
-# it keeps the latest position, the previous row's) and matches of 7 bytes or more (shorter
-# ones cost more than the digits they replace) do best for every strategy. The writer must keep
-# pace with the co-simulation beside it (about 0.2 s a cycle on one core,
-# benchmarks/run_time.py): greedy does, at 1.84 MB a cycle with the message indexes, where
-# lazy2 (1.65 MB) falls behind by its 0.04 s a cycle and level 1 would pass 2 MB. A reader
-# decompresses any of them as fast as level 1. lz4 gives more than twice the bytes.
+# Measured by benchmarks/log_cost.py on the default cycle's 17.6 MB of records (file MB with the
+# message indexes, ms on two threads): these parameters (greedy) 1.79 MB in 47 ms; lazy2 with
+# the same tables 1.60 MB in 64 ms; level 1 2.03 MB in 25 ms; level 9 1.68 MB in 133 ms. These
+# fixed-width rows line a field up with itself a row back (about 1.8 kB), so a small hash table
+# (2**13 entries: it keeps the latest position, the previous row's) and matches of 7 bytes or
+# more (shorter ones cost more than the digits they replace) do best for every strategy. The
+# writer must keep pace with the co-simulation beside it (about 0.2 s a cycle on one core,
+# benchmarks/run_time.py): greedy does, at 1.84 MB a cycle, where lazy2 (1.65 MB) falls behind
+# and level 1 would pass 2 MB. A reader decompresses any of them as fast as level 1. lz4 gives
+# more than twice the bytes.
 # The chunk size hardly changes bytes or time (1, 4, 16 MiB within 3 %), but a player reads
 # and decompresses a whole chunk for any message in it: 1 MiB keeps Foxglove's seeks and plot
 # loading cheap.
@@ -162,7 +162,8 @@ class McapWriter:
     """
 
     def __init__(self, f, *, compression: str = "zstd", chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 zstd_level: int | None = None, chunk_crc: bool = False):
+                 zstd_level: int | None = None, zstd_parameters: Mapping[str, int] | None = None,
+                 chunk_crc: bool = False):
         if compression not in COMPRESSIONS:
             raise ValueError(f"compression must be one of {list(COMPRESSIONS)}, got {compression!r}")
         self._f = f
@@ -173,10 +174,10 @@ class McapWriter:
         if compression == "zstd":
             import zstandard
 
-            # zstd_level None: ZSTD_PARAMETERS; one compressor per call: a ZstdCompressor must
-            # not be shared between threads
+            # a level, else zstd_parameters (default ZSTD_PARAMETERS); one compressor per call:
+            # a ZstdCompressor must not be shared between threads
             params = (zstandard.ZstdCompressionParameters.from_level(zstd_level) if zstd_level is not None
-                      else zstandard.ZstdCompressionParameters(**ZSTD_PARAMETERS))
+                      else zstandard.ZstdCompressionParameters(**(zstd_parameters or ZSTD_PARAMETERS)))
             self._compress = lambda data: zstandard.ZstdCompressor(compression_params=params).compress(data)
         elif compression == "lz4":
             import lz4.frame

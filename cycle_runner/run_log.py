@@ -33,7 +33,7 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Mapping
 
 import numpy as np
 
@@ -355,15 +355,3 @@ class RunLog:
                        for k, v in sorted(by_cycle.items())]
         self.figures = sorted(figures)
         return len(self.cycles)
-
-
-def _merge_by_time(a: Sequence, b: Sequence):
-    """Two lists sorted by their first element, merged (a first at equal times)."""
-    i = j = 0
-    while i < len(a) or j < len(b):
-        if j >= len(b) or (i < len(a) and a[i][0] <= b[j][0]):
-            yield a[i]
-            i += 1
-        else:
-            yield b[j]
-            j += 1
